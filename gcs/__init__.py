@@ -1,0 +1,1 @@
+"""Ground control station: fleet view, search strategies, mission dispatch, reports."""

@@ -1,0 +1,1 @@
+"""Simulated Puma fleet: model, flight control, guidance, avoidance, sensors, world."""
