@@ -1,0 +1,217 @@
+"""The ground station's picture of the fleet, built only from received telemetry.
+
+A sans-I/O microservice: fed decoded messages and the GCS clock, it keeps a
+:class:`VehicleView` per vehicle system and raises typed events the search
+acts on (a sensor reading, a waypoint reached, a vehicle found or lost).
+Vehicle positions come from ``GLOBAL_POSITION_INT`` and sensor readings from
+the dialect's ``PRIMARY_SENSOR``, both converted to the mission's local NED
+frame through the mission origin the GCS was given; mission time is the
+vehicles' own clock (``time_boot_ms``), so a sped-up fleet ends sooner.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from geometry.frames import GeoOrigin
+from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.service import Microservice
+
+#: A vehicle silent this long (GCS clock) is lost; the protocol's link rule.
+LOST_AFTER_S = 3.0
+
+
+@dataclass(frozen=True)
+class VehicleDiscovered:
+    system_id: int
+    now_s: float
+
+
+@dataclass(frozen=True)
+class VehicleLost:
+    system_id: int
+    now_s: float
+
+
+@dataclass(frozen=True)
+class VehicleFound:
+    system_id: int
+    now_s: float
+
+
+@dataclass(frozen=True)
+class SensorReading:
+    """A primary-sensor reading: the scan circle's centre and its fitness."""
+
+    system_id: int
+    time_s: float
+    north_m: float
+    east_m: float
+    fitness: float
+    scan_radius_m: float
+
+
+@dataclass(frozen=True)
+class WaypointReached:
+    system_id: int
+    seq: int
+    time_s: float
+
+
+@dataclass(frozen=True)
+class ProximityChanged:
+    """An avoidance alert was raised or cleared on a vehicle."""
+
+    system_id: int
+    time_s: float
+    port_alert: bool
+    starboard_alert: bool
+    heading_offset_deg: float
+
+
+@dataclass
+class VehicleView:
+    """What the GCS knows of one vehicle; ``None`` until first reported."""
+
+    system_id: int
+    last_heard_s: float
+    online: bool = True
+    time_s: float | None = None
+    north_m: float | None = None
+    east_m: float | None = None
+    alt_m: float | None = None
+    heading_deg: float | None = None
+    ground_speed_mps: float | None = None
+    mission_seq: int | None = None
+    mission_total: int | None = None
+    fitness: float | None = None
+    port_alert: bool = False
+    starboard_alert: bool = False
+    heading_offset_deg: float = 0.0
+    distance_flown_m: float = 0.0
+    #: (time_s, north_m, east_m) at each position report, for the path plots.
+    track: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+class FleetView(Microservice):
+    """Discovers vehicles from their heartbeats and tracks their telemetry.
+
+    Parameters
+    ----------
+    origin : GeoOrigin
+        The mission's origin of the local NED frame.
+    track_period_s : float
+        Keep one track point per vehicle per this many seconds of vehicle time.
+    """
+
+    def __init__(self, origin: GeoOrigin, track_period_s: float = 1.0) -> None:
+        super().__init__()
+        self.origin = origin
+        self.track_period_s = track_period_s
+        self.vehicles: dict[int, VehicleView] = {}
+
+    @property
+    def sim_time_s(self) -> float:
+        """Mission time: the latest vehicle clock reported, seconds."""
+        times = [v.time_s for v in self.vehicles.values() if v.time_s is not None]
+        return max(times, default=0.0)
+
+    def online(self) -> list[int]:
+        return sorted(sid for sid, v in self.vehicles.items() if v.online)
+
+    # -- handlers ---------------------------------------------------------------
+    def handle_heartbeat(self, msg: MAVLinkMessage, now_s: float) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS or msg.get_srcComponent() != 1:
+            return
+        sid = msg.get_srcSystem()
+        view = self.vehicles.get(sid)
+        if view is None:
+            self.vehicles[sid] = VehicleView(system_id=sid, last_heard_s=now_s)
+            self._emit(VehicleDiscovered(sid, now_s))
+            return
+        view.last_heard_s = now_s
+        if not view.online:
+            view.online = True
+            self._emit(VehicleFound(sid, now_s))
+
+    def handle_global_position_int(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is None:
+            return
+        time_s = msg.time_boot_ms / 1000.0
+        north_m, east_m = self.origin.from_degE7(msg.lat, msg.lon)
+        if view.north_m is not None and view.east_m is not None:
+            view.distance_flown_m += math.hypot(north_m - view.north_m, east_m - view.east_m)
+        view.time_s = max(time_s, view.time_s or 0.0)
+        view.north_m, view.east_m = north_m, east_m
+        view.alt_m = msg.relative_alt / 1000.0
+        view.ground_speed_mps = math.hypot(msg.vx, msg.vy) / 100.0
+        if msg.hdg != 65535:
+            view.heading_deg = msg.hdg / 100.0
+        if not view.track or time_s - view.track[-1][0] >= self.track_period_s:
+            view.track.append((time_s, north_m, east_m))
+
+    def handle_primary_sensor(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is None or not 0.0 <= msg.fitness <= 1.0:
+            return
+        north_m, east_m = self.origin.from_degE7(msg.lat, msg.lon)
+        view.fitness = msg.fitness
+        self._emit(
+            SensorReading(
+                system_id=view.system_id,
+                time_s=msg.time_boot_ms / 1000.0,
+                north_m=north_m,
+                east_m=east_m,
+                fitness=float(msg.fitness),
+                scan_radius_m=float(msg.scan_radius),
+            )
+        )
+
+    def handle_proximity_state(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is None:
+            return
+        port, starboard = bool(msg.port_alert), bool(msg.starboard_alert)
+        changed = (port, starboard) != (view.port_alert, view.starboard_alert)
+        view.port_alert, view.starboard_alert = port, starboard
+        view.heading_offset_deg = float(msg.heading_offset)
+        if changed:
+            self._emit(
+                ProximityChanged(
+                    view.system_id,
+                    msg.time_boot_ms / 1000.0,
+                    port,
+                    starboard,
+                    view.heading_offset_deg,
+                )
+            )
+
+    def handle_mission_current(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is not None:
+            view.mission_seq = msg.seq
+            view.mission_total = msg.total
+
+    def handle_mission_item_reached(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is not None:
+            self._emit(WaypointReached(view.system_id, msg.seq, view.time_s or 0.0))
+
+    # -- link health ------------------------------------------------------------
+    def get_timer(self) -> float | None:
+        deadlines = [v.last_heard_s + LOST_AFTER_S for v in self.vehicles.values() if v.online]
+        return min(deadlines, default=None)
+
+    def handle_timer(self, now_s: float) -> None:
+        for view in self.vehicles.values():
+            if view.online and now_s - view.last_heard_s >= LOST_AFTER_S:
+                view.online = False
+                self._emit(VehicleLost(view.system_id, now_s))
+
+    def _known(self, msg: MAVLinkMessage, now_s: float) -> VehicleView | None:
+        """The view of the vehicle that sent ``msg``; telemetry before a heartbeat is ignored."""
+        if msg.get_srcComponent() != 1:
+            return None
+        return self.vehicles.get(msg.get_srcSystem())

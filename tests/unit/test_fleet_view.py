@@ -1,0 +1,89 @@
+"""The GCS's fleet view is built from telemetry alone."""
+
+from __future__ import annotations
+
+from gcs.fleet_view import (
+    FleetView,
+    SensorReading,
+    VehicleDiscovered,
+    VehicleFound,
+    VehicleLost,
+    WaypointReached,
+)
+from geometry.frames import GeoOrigin
+from protocol.dialect_module import MAVLinkMessage, mavlink
+
+ORIGIN = GeoOrigin(55.8721, -4.2882)
+
+
+def from_vehicle(msg: MAVLinkMessage, sysid: int) -> MAVLinkMessage:
+    """Give ``msg`` the header a vehicle's frame would carry, as the decoder does."""
+    codec = mavlink.MAVLink(None, sysid, 1)
+    (decoded,) = codec.parse_buffer(msg.pack(codec))
+    return decoded
+
+
+def heartbeat(sysid: int, kind: int = mavlink.MAV_TYPE_HELICOPTER) -> MAVLinkMessage:
+    return from_vehicle(
+        mavlink.MAVLink_heartbeat_message(kind, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 4, 3), sysid
+    )
+
+
+def test_vehicles_discovered_from_heartbeats_then_lost_after_three_silent_seconds_and_found() -> (
+    None
+):
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(2), 10.0)
+    view.handle_message(heartbeat(255, mavlink.MAV_TYPE_GCS), 10.0)
+    assert view.take_events() == [VehicleDiscovered(2, 10.0)]
+    assert view.get_timer() == 13.0
+    view.handle_timer(12.9)
+    assert view.take_events() == []
+    view.handle_timer(13.0)
+    assert view.take_events() == [VehicleLost(2, 13.0)]
+    assert view.online() == []
+    view.handle_message(heartbeat(2), 20.0)
+    assert view.take_events() == [VehicleFound(2, 20.0)]
+
+
+def test_sensor_reading_is_reported_in_the_local_frame_on_the_vehicles_clock() -> None:
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.take_events()
+    lat, lon = ORIGIN.to_degE7(2500.0, 2800.0)
+    view.handle_message(
+        from_vehicle(
+            mavlink.MAVLink_primary_sensor_message(61_500, lat, lon, 2500, 2800, 0.4, 250), 1
+        ),
+        1.0,
+    )
+    (reading,) = view.take_events()
+    assert isinstance(reading, SensorReading)
+    assert reading.time_s == 61.5
+    assert abs(reading.north_m - 2500.0) < 0.05 and abs(reading.east_m - 2800.0) < 0.05
+    assert abs(reading.fitness - 0.4) < 1e-6  # float32 on the wire
+
+
+def test_positions_accumulate_distance_flown_and_waypoint_reached_is_an_event() -> None:
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(3), 0.0)
+    for i, north in enumerate((0.0, 300.0, 700.0)):
+        lat, lon = ORIGIN.to_degE7(north, 0.0)
+        msg = mavlink.MAVLink_global_position_int_message(
+            i * 10_000, lat, lon, 0, 1228650, 4208, 0, 0, 0
+        )
+        view.handle_message(from_vehicle(msg, 3), float(i))
+    assert abs(view.vehicles[3].distance_flown_m - 700.0) < 0.1
+    assert view.sim_time_s == 20.0
+    view.take_events()
+    view.handle_message(from_vehicle(mavlink.MAVLink_mission_item_reached_message(0), 3), 3.0)
+    assert view.take_events() == [WaypointReached(3, 0, 20.0)]
+
+
+def test_telemetry_from_an_unannounced_system_is_ignored() -> None:
+    view = FleetView(ORIGIN)
+    lat, lon = ORIGIN.to_degE7(0.0, 0.0)
+    view.handle_message(
+        from_vehicle(mavlink.MAVLink_primary_sensor_message(0, lat, lon, 0, 0, 1.0, 250), 9), 0.0
+    )
+    assert view.take_events() == [] and view.vehicles == {}
