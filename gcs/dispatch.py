@@ -1,0 +1,157 @@
+"""Which plan each vehicle should hold, and when to upload it (pure).
+
+The vehicle always holds a short mission of ``lookahead`` waypoints, so it
+never waits idle while the GCS thinks: when it reaches item ``k``, the GCS
+uploads what is left after ``k`` topped up with fresh points from the
+strategy, and the vehicle turns to the new item 0, which is the point it
+was already flying to. A role change replaces the plan outright.
+
+Uploads are serialised per vehicle: while one is in flight a newer plan
+waits, and only the newest waiting plan is sent. A failed upload is retried
+after ``retry_after_s``; failures are reported, never fatal. Reached events
+that arrive while an upload is in flight refer to the old plan and are
+applied to it, so no point is skipped or flown twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+class WaypointLike(Protocol):
+    @property
+    def north_m(self) -> float: ...
+
+    @property
+    def east_m(self) -> float: ...
+
+    @property
+    def acceptance_radius_m(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class Upload:
+    """Send ``waypoints`` to vehicle ``system_id`` as its whole mission."""
+
+    system_id: int
+    waypoints: tuple[WaypointLike, ...]
+
+
+@dataclass
+class _Vehicle:
+    #: The plan as the vehicle acknowledged it: its item numbers index this.
+    mission: tuple[WaypointLike, ...] = ()
+    in_flight: tuple[WaypointLike, ...] | None = None
+    waiting: tuple[WaypointLike, ...] | None = None
+    retry_at_s: float | None = None
+    #: Points reached, by identity; the objects are kept so identities stay unique.
+    passed: dict[int, WaypointLike] = field(default_factory=dict)
+    sent: dict[int, WaypointLike] = field(default_factory=dict)
+    failures: int = 0
+
+    def strip_passed(self, plan: tuple[WaypointLike, ...]) -> tuple[WaypointLike, ...]:
+        """Drop the leading points of ``plan`` up to the last one already reached."""
+        last = max((i for i, w in enumerate(plan) if id(w) in self.passed), default=-1)
+        return plan[last + 1 :]
+
+
+class Dispatcher:
+    """Per-vehicle plan bookkeeping between the strategy and the mission client.
+
+    Parameters
+    ----------
+    lookahead : int
+        Waypoints each vehicle holds at a time (>= 2 so it never idles).
+    retry_after_s : float
+        Delay before re-sending a plan whose upload failed, seconds.
+    """
+
+    def __init__(self, lookahead: int = 2, retry_after_s: float = 1.0) -> None:
+        if lookahead < 1:
+            raise ValueError(f"lookahead must be >= 1, got {lookahead}")
+        self.lookahead = lookahead
+        self.retry_after_s = retry_after_s
+        self._vehicles: dict[int, _Vehicle] = {}
+
+    def held(self, system_id: int) -> tuple[WaypointLike, ...]:
+        """The plan the vehicle acknowledged last, less the points it has reached."""
+        vehicle = self._vehicle(system_id)
+        return vehicle.strip_passed(vehicle.mission)
+
+    def shortfall(self, system_id: int) -> int:
+        """How many fresh points the vehicle's newest plan lacks to fill the look-ahead."""
+        return max(0, self.lookahead - len(self._newest(system_id)))
+
+    def waypoints_sent(self, system_id: int) -> int:
+        """Distinct waypoints delivered to the vehicle so far."""
+        return len(self._vehicle(system_id).sent)
+
+    def failures(self, system_id: int) -> int:
+        return self._vehicle(system_id).failures
+
+    # -- what the GCS wants -------------------------------------------------------
+    def replace(self, system_id: int, waypoints: tuple[WaypointLike, ...]) -> None:
+        """Make ``waypoints`` the vehicle's next plan (a role change, a first plan)."""
+        self._vehicle(system_id).waiting = waypoints
+
+    def extend(self, system_id: int, fresh: tuple[WaypointLike, ...]) -> None:
+        """Top the newest plan up with ``fresh`` points."""
+        if fresh:
+            self._vehicle(system_id).waiting = self._newest(system_id) + fresh
+
+    def reached(self, system_id: int, seq: int) -> None:
+        """The vehicle reports item ``seq`` of the plan it holds reached."""
+        vehicle = self._vehicle(system_id)
+        if not 0 <= seq < len(vehicle.mission):
+            return
+        point = vehicle.mission[seq]
+        vehicle.passed[id(point)] = point
+        if vehicle.in_flight is None and vehicle.waiting is None:
+            # Re-send what is left, so the vehicle's item 0 is always its next point.
+            vehicle.waiting = vehicle.strip_passed(vehicle.mission)
+
+    # -- the mission client's side ----------------------------------------------
+    def take_uploads(self, now_s: float) -> list[Upload]:
+        """Plans to send now: at most one in flight per vehicle."""
+        uploads = []
+        for system_id, vehicle in self._vehicles.items():
+            if vehicle.in_flight is not None or vehicle.waiting is None:
+                continue
+            if vehicle.retry_at_s is not None and now_s < vehicle.retry_at_s:
+                continue
+            vehicle.in_flight = vehicle.strip_passed(vehicle.waiting)
+            vehicle.waiting = None
+            vehicle.retry_at_s = None
+            uploads.append(Upload(system_id, vehicle.in_flight))
+        return uploads
+
+    def upload_done(self, system_id: int, ok: bool, now_s: float) -> None:
+        """The upload in flight to ``system_id`` ended; ``ok`` if the vehicle accepted it."""
+        vehicle = self._vehicle(system_id)
+        sent = vehicle.in_flight
+        if sent is None:
+            return
+        vehicle.in_flight = None
+        if ok:
+            vehicle.sent.update((id(w), w) for w in sent)
+            vehicle.mission = sent
+            if len(vehicle.strip_passed(sent)) != len(sent) and vehicle.waiting is None:
+                # The vehicle reached points of its old plan during the transfer; its new
+                # item 0 is already behind it.
+                vehicle.waiting = vehicle.strip_passed(sent)
+        else:
+            vehicle.failures += 1
+            vehicle.retry_at_s = now_s + self.retry_after_s
+            if vehicle.waiting is None:
+                vehicle.waiting = sent
+
+    def _newest(self, system_id: int) -> tuple[WaypointLike, ...]:
+        vehicle = self._vehicle(system_id)
+        for plan in (vehicle.waiting, vehicle.in_flight):
+            if plan is not None:
+                return vehicle.strip_passed(plan)
+        return vehicle.strip_passed(vehicle.mission)
+
+    def _vehicle(self, system_id: int) -> _Vehicle:
+        return self._vehicles.setdefault(system_id, _Vehicle())
