@@ -1,0 +1,31 @@
+"""Reactive obstacle avoidance (paper section 2.4): turn away from what the sensors see.
+
+An alert adds or subtracts 90 degrees to the line-of-sight heading command
+(the smoothing filter downstream makes that a gradual turn); with no alert
+the offset is zero and line of sight resumes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simfleet.sensors import ProximityReading
+
+AVOIDANCE_OFFSET_RAD = math.pi / 2.0
+
+
+def heading_offset_rad(reading: ProximityReading) -> NDArray[np.float64]:
+    """Heading offset for each vehicle: +90 deg (turn starboard), -90 deg (port) or 0.
+
+    Obstacle to starboard -> turn port, and the reverse. When both sectors
+    alert, turn away from the nearer edge; on an exact tie (an obstacle dead
+    ahead) turn starboard, as the rules of the air have head-on aircraft do.
+    """
+    port = np.nan_to_num(reading.port_range_m, nan=np.inf)
+    starboard = np.nan_to_num(reading.starboard_range_m, nan=np.inf)
+    any_alert = np.isfinite(port) | np.isfinite(starboard)
+    turn = np.where(starboard < port, -AVOIDANCE_OFFSET_RAD, AVOIDANCE_OFFSET_RAD)
+    return np.where(any_alert, turn, 0.0)

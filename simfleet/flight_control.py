@@ -1,0 +1,149 @@
+"""Flight control: four independent PID loops (paper section 2.2), vectorised over a fleet.
+
+Each loop drives the one control a helicopter pilot uses for it:
+
+=========  ===================  ==========================================
+loop       control              why
+=========  ===================  ==========================================
+altitude   collective theta0    main-rotor thrust moves the aircraft up/down
+surge u    long. cyclic theta1s tilts the disc fore/aft: pitch trades speed
+sway v     lat. cyclic theta1c  rolls the aircraft; holding v = 0 banks it
+                                into a turn (g phi balances U_E r), which is
+                                what makes turns coordinated
+yaw psi    tail rotor theta0T   yaw moment; the heading loop
+=========  ===================  ==========================================
+
+Loops are indexed in control order (:class:`simfleet.model.C`). Each output is
+``direction * clip(kp e + ki integral(e) - kd d(measurement)/dt, +-limit)``: the
+derivative acts on the measurement, not the error, so a step in the reference
+gives no derivative kick; `direction` carries the sign of the control's effect
+in the Puma's tables (e.g. positive theta1s slows the aircraft). Anti-windup is
+conditional integration: the integral freezes while the output is saturated
+and the error would push it further. Controls are perturbations from trim, rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simfleet.model import C
+
+# Sign of each control's effect on its loop's error, from the Puma's B matrix:
+# +theta0 climbs (Z_theta0 < 0), +theta1s decelerates (X, M_theta1s), +theta1c
+# rolls right so v grows (L_theta1c > 0), +theta0T yaws left (N_theta0T < 0).
+_DIRECTION = np.array([1.0, -1.0, 1.0, -1.0])
+assert C.THETA0 == 0 and C.THETA1S == 1 and C.THETA1C == 2 and C.THETA0T == 3
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Gains of one loop.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain, rad of control per unit of error.
+    ki : float
+        Integral gain, rad per (unit error * s).
+    kd : float
+        Derivative gain, rad per (unit error / s).
+    limit_rad : float
+        Output limit, +- rad about the trim control.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    limit_rad: float
+
+
+@dataclass(frozen=True)
+class AutopilotGains:
+    """The four loops' gains. Errors: altitude in m, surge and sway in m/s, yaw in rad."""
+
+    altitude: PidGains
+    surge: PidGains
+    sway: PidGains
+    yaw: PidGains
+
+    def in_control_order(self) -> tuple[PidGains, PidGains, PidGains, PidGains]:
+        """The loops in the order of the controls they drive (theta0, theta1s, theta1c, theta0T)."""
+        return (self.altitude, self.surge, self.sway, self.yaw)
+
+
+#: Tuned on the 81.8 kt Puma at 10 Hz control: the gains place every mode of the
+#: linearised closed loop (plant, integrators, derivative filter) at damping
+#: ratio >= 0.55; the slowest modes are the integrators (time constants 20-40 s).
+#: Limits of +-0.05 rad (2.9 deg) keep the controls in the small-perturbation range.
+DEFAULT_GAINS = AutopilotGains(
+    altitude=PidGains(kp=0.0058, ki=0.00015, kd=0.0088, limit_rad=0.05),
+    surge=PidGains(kp=0.002, ki=0.0002, kd=0.012, limit_rad=0.05),
+    sway=PidGains(kp=0.0019, ki=0.00026, kd=0.0156, limit_rad=0.05),
+    yaw=PidGains(kp=0.62, ki=0.015, kd=0.53, limit_rad=0.05),
+)
+
+
+@dataclass(frozen=True)
+class PackedGains:
+    """Gains of a fleet as arrays, one row per vehicle, columns in control order.
+
+    Attributes
+    ----------
+    kp, ki, kd, limit_rad : ndarray, shape (n, 4)
+    """
+
+    kp: NDArray[np.float64]
+    ki: NDArray[np.float64]
+    kd: NDArray[np.float64]
+    limit_rad: NDArray[np.float64]
+
+
+def pack_gains(per_vehicle: list[AutopilotGains]) -> PackedGains:
+    """Stack per-vehicle gains into arrays for :func:`pid_step`."""
+    rows = [g.in_control_order() for g in per_vehicle]
+    return PackedGains(
+        kp=np.array([[p.kp for p in r] for r in rows], dtype=np.float64),
+        ki=np.array([[p.ki for p in r] for r in rows], dtype=np.float64),
+        kd=np.array([[p.kd for p in r] for r in rows], dtype=np.float64),
+        limit_rad=np.array([[p.limit_rad for p in r] for r in rows], dtype=np.float64),
+    )
+
+
+def pid_step(
+    gains: PackedGains,
+    integral: NDArray[np.float64],
+    error: NDArray[np.float64],
+    measurement_rate: NDArray[np.float64],
+    dt_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One update of all four loops for every vehicle.
+
+    Parameters
+    ----------
+    gains : PackedGains
+        Per-vehicle gains, shape (n, 4) each.
+    integral : ndarray, shape (n, 4)
+        Integral of each loop's error so far.
+    error : ndarray, shape (n, 4)
+        Reference minus measurement per loop (altitude m, surge m/s, sway m/s, yaw rad).
+    measurement_rate : ndarray, shape (n, 4)
+        Time derivative of each loop's measured variable (m/s, m/s^2, m/s^2, rad/s).
+    dt_s : float
+        Control period, seconds.
+
+    Returns
+    -------
+    controls : ndarray, shape (n, 4)
+        Control perturbations from trim, rad, in control order.
+    integral : ndarray, shape (n, 4)
+        The updated integrals.
+    """
+    raw = gains.kp * error + gains.ki * integral - gains.kd * measurement_rate
+    out = np.minimum(np.maximum(raw, -gains.limit_rad), gains.limit_rad)
+    # Integrate unless saturated and the error would deepen the saturation.
+    hold = (out != raw) & (error * raw > 0.0)
+    integral = integral + np.where(hold, 0.0, error * dt_s)
+    return _DIRECTION * out, integral

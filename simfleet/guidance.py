@@ -1,0 +1,119 @@
+"""Guidance: where to point the nose (paper section 2.3).
+
+Line of sight toward the current waypoint (paper Eqn 2, with atan2 so every
+quadrant is right), the acceptance test, the orbit flown when there is no
+route left (the Puma model cannot hover), and the first-order heading-command
+smoothing filter with its turn-rate limit. All functions work on arrays, one
+element per vehicle; angles are radians, north = 0, clockwise positive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from geometry.angles import wrap_pi
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One route item in the local NED frame.
+
+    Attributes
+    ----------
+    north_m, east_m : float
+        Position, metres from the mission origin.
+    altitude_m : float or None
+        Altitude above the origin, metres; None keeps the cruise altitude.
+    acceptance_radius_m : float or None
+        Reached inside this horizontal distance, metres; None uses the vehicle's default.
+    """
+
+    north_m: float
+    east_m: float
+    altitude_m: float | None = None
+    acceptance_radius_m: float | None = None
+
+
+def los_heading_rad(
+    north_m: ArrayLike, east_m: ArrayLike, target_north_m: ArrayLike, target_east_m: ArrayLike
+) -> NDArray[np.float64]:
+    """Line-of-sight heading to the target, psi_c = atan2(d_east, d_north), in [-pi, pi]."""
+    d_north = np.asarray(target_north_m, dtype=np.float64) - np.asarray(north_m)
+    d_east = np.asarray(target_east_m, dtype=np.float64) - np.asarray(east_m)
+    return np.arctan2(d_east, d_north)
+
+
+def within_acceptance(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    target_north_m: ArrayLike,
+    target_east_m: ArrayLike,
+    acceptance_radius_m: ArrayLike,
+) -> NDArray[np.bool_]:
+    """True where the horizontal distance to the target is inside the acceptance radius."""
+    d_north = np.asarray(target_north_m, dtype=np.float64) - np.asarray(north_m)
+    d_east = np.asarray(target_east_m, dtype=np.float64) - np.asarray(east_m)
+    r = np.asarray(acceptance_radius_m, dtype=np.float64)
+    return np.asarray(d_north * d_north + d_east * d_east < r * r)
+
+
+def orbit_heading_rad(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    centre_north_m: ArrayLike,
+    centre_east_m: ArrayLike,
+    radius_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """Heading that converges on a clockwise circle around the centre (a vector field).
+
+    On the circle the command is the tangent; outside it turns up to 90 deg
+    inward, inside up to 90 deg outward, blending over about half a radius.
+    """
+    d_north = np.asarray(north_m, dtype=np.float64) - np.asarray(centre_north_m)
+    d_east = np.asarray(east_m, dtype=np.float64) - np.asarray(centre_east_m)
+    r = np.asarray(radius_m, dtype=np.float64)
+    bearing_from_centre = np.arctan2(d_east, d_north)
+    distance = np.hypot(d_north, d_east)
+    return wrap_pi(bearing_from_centre + 0.5 * np.pi + np.arctan(2.0 * (distance - r) / r))
+
+
+@dataclass(frozen=True)
+class HeadingFilter:
+    """First-order smoothing of the heading command, with a turn-rate limit.
+
+    Attributes
+    ----------
+    time_constant_s : float
+        Time constant of the first-order lag, seconds.
+    rate_limit_radps : float
+        Largest rate of change of the smoothed command, rad/s. The coordinated
+        bank needed is atan(V r / g): 0.07 rad/s at 42 m/s is about 17 deg.
+        The 3 s lag with a 0.07 rad/s limit turns 90 deg in about 25 s with a
+        bank of at most about 21 deg, and clears an obstacle seen 300 m ahead.
+    """
+
+    time_constant_s: float = 3.0
+    rate_limit_radps: float = 0.07
+
+
+def smooth_heading(
+    filtered_rad: NDArray[np.float64],
+    command_rad: NDArray[np.float64],
+    dt_s: float,
+    time_constant_s: ArrayLike,
+    rate_limit_radps: ArrayLike,
+) -> NDArray[np.float64]:
+    """Advance the smoothed heading command by one control period.
+
+    The lag is discretised exactly for a command held over the period; the
+    error is taken the short way round, so a command across +-180 deg turns
+    the nearer way. `time_constant_s` (s) and `rate_limit_radps` (rad/s) are
+    scalars or one per vehicle (see :class:`HeadingFilter`).
+    """
+    gain = 1.0 - np.exp(-dt_s / np.asarray(time_constant_s, dtype=np.float64))
+    max_step = np.asarray(rate_limit_radps, dtype=np.float64) * dt_s
+    step = np.minimum(np.maximum(gain * wrap_pi(command_rad - filtered_rad), -max_step), max_step)
+    return wrap_pi(filtered_rad + step)

@@ -1,0 +1,315 @@
+"""The Puma as a linear 9-state model, its zero-order-hold discretisation and the
+Euler transformation from body to Earth axes (paper section 2.1).
+
+Data in, arrays out: nothing here reads files or keeps state. The tables come
+from :mod:`simfleet.puma_data` (Padfield, *Helicopter Flight Dynamics*, 2nd ed.,
+Appendix 4B.3, HELISIM Puma).
+
+State vector, paper order (perturbations from trim, SI units)::
+
+    x = [u v w p q r phi theta psi]     m/s, m/s, m/s, rad/s x3, rad x3
+
+Input vector (perturbations from the trim controls, rad)::
+
+    c = [theta0 theta1s theta1c theta0T]  collective, longitudinal cyclic,
+                                          lateral cyclic, tail-rotor collective
+
+Heading psi does not enter the dynamics (straight and level flight is a trim at
+any heading), so psi is the absolute heading, not a small perturbation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+from simfleet.puma_data import HelisimData, HelisimTable
+
+#: The paper's trim: 81.8 kt (42.08 m/s) straight and level.
+PAPER_TRIM_SPEED_KT = 81.8
+PAPER_TRIM_SPEED_MPS = 42.08
+KNOT_MPS = 1852.0 / 3600.0
+
+
+class S(IntEnum):
+    """Index of each state in the 9-state vector (paper order)."""
+
+    U = 0
+    V = 1
+    W = 2
+    P = 3
+    Q = 4
+    R = 5
+    PHI = 6
+    THETA = 7
+    PSI = 8
+
+
+class C(IntEnum):
+    """Index of each control input."""
+
+    THETA0 = 0
+    THETA1S = 1
+    THETA1C = 2
+    THETA0T = 3
+
+
+# Padfield's order [u w q theta v p phi r], as indices into the paper order.
+_FROM_PADFIELD = np.array([S.U, S.W, S.Q, S.THETA, S.V, S.P, S.PHI, S.R])
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """Continuous-time small-perturbation model at one trim point.
+
+    Attributes
+    ----------
+    a : ndarray, shape (9, 9)
+        System matrix, paper state order.
+    b : ndarray, shape (9, 4)
+        Input matrix, per rad of control.
+    speed_kt : float
+        Airspeed of the tables used, knots.
+    trim_speed_mps : float
+        Trim airspeed used for the Earth-axes motion, m/s.
+    trim_phi_rad, trim_theta_rad : float
+        Trim bank and pitch, read back from the kinematic rows of the tables.
+    trim_u_mps, trim_w_mps : float
+        Trim body velocities U_E and W_E that make the trim flight level.
+    """
+
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    speed_kt: float
+    trim_speed_mps: float
+    trim_phi_rad: float
+    trim_theta_rad: float
+    trim_u_mps: float
+    trim_w_mps: float
+
+
+def interpolate_table(data: HelisimData, speed_kt: float) -> HelisimTable:
+    """Linear interpolation of A and B between the two tabulated speeds around `speed_kt`.
+
+    At 81.8 kt this is the 80 kt table plus 0.09 of the way to the 100 kt one.
+    """
+    speeds = [t.speed_kt for t in data.tables]
+    if not speeds[0] <= speed_kt <= speeds[-1]:
+        raise ValueError(f"speed {speed_kt} kt outside the tables ({speeds[0]}..{speeds[-1]} kt)")
+    upper = next(i for i, s in enumerate(speeds) if s >= speed_kt)
+    hi = data.tables[upper]
+    if hi.speed_kt == speed_kt:
+        return hi
+    lo = data.tables[upper - 1]
+    weight = (speed_kt - lo.speed_kt) / (hi.speed_kt - lo.speed_kt)
+    return HelisimTable(
+        speed_kt=speed_kt,
+        a8=(1.0 - weight) * lo.a8 + weight * hi.a8,
+        b8=(1.0 - weight) * lo.b8 + weight * hi.b8,
+    )
+
+
+def nine_state_model(table: HelisimTable, trim_speed_mps: float) -> LinearModel:
+    """Reorder Padfield's 8-state model into the paper's order and append psi.
+
+    The trim attitudes are not tabulated separately but are inside the
+    kinematic rows: ``theta_dot = q cos(phi_e) - r sin(phi_e)`` and
+    ``phi_dot = p + (q sin(phi_e) + r cos(phi_e)) tan(theta_e)``. They give the
+    new row ``psi_dot = (q sin(phi_e) + r cos(phi_e)) / cos(theta_e)``.
+
+    Parameters
+    ----------
+    table : HelisimTable
+        The 8-state tables at the trim speed.
+    trim_speed_mps : float
+        Trim airspeed, m/s, split into body U_E and W_E for level flight.
+    """
+    a = np.zeros((9, 9))
+    b = np.zeros((9, 4))
+    a[np.ix_(_FROM_PADFIELD, _FROM_PADFIELD)] = table.a8
+    b[_FROM_PADFIELD, :] = table.b8
+    phi_e = math.atan2(-a[S.THETA, S.R], a[S.THETA, S.Q])
+    theta_e = math.atan(a[S.PHI, S.R] / math.cos(phi_e))
+    a[S.PSI, S.Q] = math.sin(phi_e) / math.cos(theta_e)
+    a[S.PSI, S.R] = math.cos(phi_e) / math.cos(theta_e)
+    # Level flight: the Earth-vertical component of (U_E, 0, W_E) is zero.
+    w_over_u = math.tan(theta_e) / math.cos(phi_e)
+    u_e = trim_speed_mps / math.sqrt(1.0 + w_over_u * w_over_u)
+    return LinearModel(
+        a=a,
+        b=b,
+        speed_kt=table.speed_kt,
+        trim_speed_mps=trim_speed_mps,
+        trim_phi_rad=phi_e,
+        trim_theta_rad=theta_e,
+        trim_u_mps=u_e,
+        trim_w_mps=u_e * w_over_u,
+    )
+
+
+def puma_model(
+    data: HelisimData,
+    speed_kt: float = PAPER_TRIM_SPEED_KT,
+    trim_speed_mps: float = PAPER_TRIM_SPEED_MPS,
+) -> LinearModel:
+    """The paper's Puma: tables interpolated to `speed_kt`, 9 states, trim speed in m/s.
+
+    The tables are for sea level; the paper flies at 4031 ft with the same
+    matrices, and so do we (no density correction).
+    """
+    return nine_state_model(interpolate_table(data, speed_kt), trim_speed_mps)
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """Zero-order-hold discretisation over one control period, sampled at physics substeps.
+
+    Attributes
+    ----------
+    model : LinearModel
+        The continuous model discretised.
+    control_dt_s : float
+        Control period, seconds; the inputs are held over it.
+    substeps : int
+        Physics steps per control period (the physics step is control_dt_s / substeps).
+    ad, bd : ndarray, shapes (9, 9) and (9, 4)
+        One physics step: ``x[k+1] = ad @ x[k] + bd @ c``.
+    phi_sub, gamma_sub : ndarray, shapes (9, 9*substeps) and (4, 9*substeps)
+        Right-multiplying stacks: ``x_row @ phi_sub + c_row @ gamma_sub`` gives the
+        states after 1..substeps physics steps side by side, for a fleet in one product.
+    """
+
+    model: LinearModel
+    control_dt_s: float
+    substeps: int
+    ad: NDArray[np.float64]
+    bd: NDArray[np.float64]
+    phi_sub: NDArray[np.float64]
+    gamma_sub: NDArray[np.float64]
+
+    @property
+    def physics_dt_s(self) -> float:
+        """Physics step, seconds."""
+        return self.control_dt_s / self.substeps
+
+
+def discretise(model: LinearModel, control_dt_s: float, substeps: int) -> DiscreteModel:
+    """Zero-order-hold discretisation with python-control at the physics step.
+
+    ZOH is exact for a linear plant whose inputs are held between control
+    updates, so the physics step only sets how finely the (nonlinear) Earth
+    axes motion is integrated.
+    """
+    physics_dt_s = control_dt_s / substeps
+    sys_d = control.c2d(control.ss(model.a, model.b, np.eye(9), np.zeros((9, 4))), physics_dt_s)
+    ad = np.asarray(sys_d.A, dtype=np.float64)
+    bd = np.asarray(sys_d.B, dtype=np.float64)
+    phis, gammas = [], []
+    phi_k, gamma_k = np.eye(9), np.zeros((9, 4))
+    for _ in range(substeps):
+        phi_k, gamma_k = ad @ phi_k, ad @ gamma_k + bd
+        phis.append(phi_k.T)
+        gammas.append(gamma_k.T)
+    return DiscreteModel(
+        model=model,
+        control_dt_s=control_dt_s,
+        substeps=substeps,
+        ad=ad,
+        bd=bd,
+        phi_sub=np.hstack(phis),
+        gamma_sub=np.hstack(gammas),
+    )
+
+
+def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euler transformation: body velocity (trim plus perturbation) to Earth axes.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Supplies the trim velocities and attitudes.
+    x : ndarray, shape (..., 9)
+        Perturbation states.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Ground velocity north, east, down, m/s (still air).
+    """
+    u = model.trim_u_mps + x[..., S.U]
+    v = x[..., S.V]
+    w = model.trim_w_mps + x[..., S.W]
+    phi = model.trim_phi_rad + x[..., S.PHI]
+    theta = model.trim_theta_rad + x[..., S.THETA]
+    psi = x[..., S.PSI]
+    sphi, cphi = np.sin(phi), np.cos(phi)
+    sth, cth = np.sin(theta), np.cos(theta)
+    spsi, cpsi = np.sin(psi), np.cos(psi)
+    # Body-axes velocity rotated into the level frame (bank, then pitch) ...
+    horizontal_fwd = cth * u + sth * (sphi * v + cphi * w)
+    horizontal_right = cphi * v - sphi * w
+    down = -sth * u + cth * (sphi * v + cphi * w)
+    # ... then by heading.
+    return np.stack(
+        (
+            cpsi * horizontal_fwd - spsi * horizontal_right,
+            spsi * horizontal_fwd + cpsi * horizontal_right,
+            down,
+        ),
+        axis=-1,
+    )
+
+
+@dataclass(frozen=True)
+class Propagation:
+    """Result of holding the controls over one control period.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n, 9)
+        States at the end of the period.
+    displacement_ned_m : ndarray, shape (n, 3)
+        North/east/down displacement over the period, metres.
+    velocity_ned_mps : ndarray, shape (n, 3)
+        Ground velocity at the end of the period, m/s.
+    """
+
+    x: NDArray[np.float64]
+    displacement_ned_m: NDArray[np.float64]
+    velocity_ned_mps: NDArray[np.float64]
+
+
+def propagate(
+    dm: DiscreteModel,
+    x: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    velocity_ned_mps: NDArray[np.float64],
+) -> Propagation:
+    """Advance a fleet by one control period with the controls held (zero-order hold).
+
+    All physics substeps come from one matrix product; position integrates the
+    Euler-transformed velocity by the trapezoidal rule over the substeps.
+
+    Parameters
+    ----------
+    dm : DiscreteModel
+        The discretised model.
+    x : ndarray, shape (n, 9)
+        States at the start of the period.
+    controls : ndarray, shape (n, 4)
+        Control perturbations held over the period, rad.
+    velocity_ned_mps : ndarray, shape (n, 3)
+        Ground velocity at the start (``ned_velocity_mps(dm.model, x)``), passed in
+        because the caller has it from the previous period.
+    """
+    n = x.shape[0]
+    subs = (x @ dm.phi_sub + controls @ dm.gamma_sub).reshape(n, dm.substeps, 9)
+    vel = ned_velocity_mps(dm.model, subs)
+    h = dm.physics_dt_s
+    displacement = h * (vel.sum(axis=1) - 0.5 * (vel[:, -1] - velocity_ned_mps))
+    return Propagation(x=subs[:, -1], displacement_ned_m=displacement, velocity_ned_mps=vel[:, -1])

@@ -1,0 +1,595 @@
+"""Fixed-step, deterministic simulation of a fleet of Pumas in one world.
+
+Two rates: the control period (sensing, guidance, avoidance, the PID loops;
+controls then held) and the physics step (``physics_substeps`` per control
+period, all computed in one matrix product, see :func:`simfleet.model.propagate`).
+There is no wall clock: time advances only by :meth:`Fleet.step`.
+
+The vector core is :func:`control_update` plus :func:`simfleet.model.propagate`:
+pure functions of per-vehicle arrays with no Python loop over vehicles. The
+:class:`Fleet` around them keeps each vehicle's route (replaceable at run time,
+as the MAVLink mission protocol will need), its run-time configuration, and
+turns state into telemetry snapshots. Vehicles are indexed from 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geometry.angles import wrap_pi
+from simfleet.avoidance import heading_offset_rad
+from simfleet.flight_control import DEFAULT_GAINS, AutopilotGains, PackedGains, pack_gains, pid_step
+from simfleet.guidance import (
+    HeadingFilter,
+    Waypoint,
+    los_heading_rad,
+    orbit_heading_rad,
+    smooth_heading,
+    within_acceptance,
+)
+from simfleet.model import DiscreteModel, S, ned_velocity_mps, propagate
+from simfleet.sensors import ProximityReading, proximity, scan_fitness
+from simfleet.world import World
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Run-time settings of one vehicle (what a ground station may change).
+
+    Attributes
+    ----------
+    gains : AutopilotGains
+        The four PID loops.
+    acceptance_radius_m : float
+        Default waypoint acceptance radius, metres (a waypoint may carry its own).
+    proximity_range_m : float
+        Range of both proximity sensors, metres.
+    scan_radius_m : float
+        Radius of the primary sensor's scan circle, metres.
+    avoidance_enabled : bool
+        Whether proximity alerts offset the heading command.
+    heading_filter : HeadingFilter
+        Smoothing of the heading command.
+    orbit_radius_m : float
+        Radius of the loiter circle flown with no route left, metres.
+    """
+
+    gains: AutopilotGains = DEFAULT_GAINS
+    acceptance_radius_m: float = 200.0
+    proximity_range_m: float = 300.0
+    scan_radius_m: float = 250.0
+    avoidance_enabled: bool = True
+    heading_filter: HeadingFilter = field(default_factory=HeadingFilter)
+    orbit_radius_m: float = 800.0
+
+
+@dataclass(frozen=True)
+class PackedConfig:
+    """A fleet's :class:`VehicleConfig` as arrays, one element (or row) per vehicle."""
+
+    gains: PackedGains
+    proximity_range_m: NDArray[np.float64]
+    scan_radius_m: NDArray[np.float64]
+    avoidance_enabled: NDArray[np.bool_]
+    filter_time_constant_s: NDArray[np.float64]
+    turn_rate_limit_radps: NDArray[np.float64]
+    orbit_radius_m: NDArray[np.float64]
+
+
+def pack_config(configs: Sequence[VehicleConfig]) -> PackedConfig:
+    """Stack per-vehicle configurations for the vector core."""
+
+    def column(name: str) -> NDArray[np.float64]:
+        return np.array([getattr(c, name) for c in configs], dtype=np.float64)
+
+    return PackedConfig(
+        gains=pack_gains([c.gains for c in configs]),
+        proximity_range_m=column("proximity_range_m"),
+        scan_radius_m=column("scan_radius_m"),
+        avoidance_enabled=np.array([c.avoidance_enabled for c in configs], dtype=bool),
+        filter_time_constant_s=np.array([c.heading_filter.time_constant_s for c in configs]),
+        turn_rate_limit_radps=np.array([c.heading_filter.rate_limit_radps for c in configs]),
+        orbit_radius_m=column("orbit_radius_m"),
+    )
+
+
+@dataclass(frozen=True)
+class Steering:
+    """What each vehicle is steering for, arrays of shape (n,).
+
+    Attributes
+    ----------
+    north_m, east_m : ndarray
+        The current waypoint, or the orbit centre where `orbiting`.
+    altitude_m : ndarray
+        Altitude to hold, metres above the origin.
+    orbiting : ndarray of bool
+        True where the vehicle circles (north_m, east_m) instead of flying to it.
+    """
+
+    north_m: NDArray[np.float64]
+    east_m: NDArray[np.float64]
+    altitude_m: NDArray[np.float64]
+    orbiting: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class FleetState:
+    """Everything that evolves, arrays with one row per vehicle.
+
+    Attributes
+    ----------
+    time_s : float
+        Simulation time, seconds.
+    x : ndarray, shape (n, 9)
+        Model perturbation states (:class:`simfleet.model.S`).
+    position_ned_m, velocity_ned_mps : ndarray, shape (n, 3)
+        Position (metres from the origin) and ground velocity (m/s), north/east/down.
+    controls : ndarray, shape (n, 4)
+        Controls held over the last period, rad from trim.
+    integral : ndarray, shape (n, 4)
+        PID integrators.
+    heading_command_rad : ndarray, shape (n,)
+        The smoothed heading command.
+    heading_offset_rad : ndarray, shape (n,)
+        Avoidance offset in force.
+    proximity : ProximityReading
+        The last proximity-sensor reading.
+    """
+
+    time_s: float
+    x: NDArray[np.float64]
+    position_ned_m: NDArray[np.float64]
+    velocity_ned_mps: NDArray[np.float64]
+    controls: NDArray[np.float64]
+    integral: NDArray[np.float64]
+    heading_command_rad: NDArray[np.float64]
+    heading_offset_rad: NDArray[np.float64]
+    proximity: ProximityReading
+
+
+def trimmed_state(
+    dm: DiscreteModel,
+    north_m: NDArray[np.float64],
+    east_m: NDArray[np.float64],
+    altitude_m: NDArray[np.float64],
+    psi_rad: NDArray[np.float64],
+) -> FleetState:
+    """Vehicles in trimmed straight and level flight at the given poses, time 0."""
+    n = north_m.shape[0]
+    x = np.zeros((n, 9))
+    x[:, S.PSI] = psi_rad
+    nothing = np.full(n, np.nan)
+    return FleetState(
+        time_s=0.0,
+        x=x,
+        position_ned_m=np.column_stack((north_m, east_m, -altitude_m)).astype(np.float64),
+        velocity_ned_mps=ned_velocity_mps(dm.model, x),
+        controls=np.zeros((n, 4)),
+        integral=np.zeros((n, 4)),
+        heading_command_rad=np.array(psi_rad, dtype=np.float64),
+        heading_offset_rad=np.zeros(n),
+        proximity=ProximityReading(port_range_m=nothing, starboard_range_m=nothing.copy()),
+    )
+
+
+def control_update(
+    dm: DiscreteModel,
+    config: PackedConfig,
+    world: World,
+    state: FleetState,
+    steering: Steering,
+) -> FleetState:
+    """Sense, guide, avoid and run the PID loops at ``state.time_s``.
+
+    Returns the state with new controls, integrators, heading command,
+    offset and proximity reading; the physics is untouched (that is
+    :func:`advance`). Pure: same inputs, same outputs.
+    """
+    north = state.position_ned_m[:, 0]
+    east = state.position_ned_m[:, 1]
+    psi = state.x[:, S.PSI]
+    reading = proximity(north, east, psi, world.obstacles, state.time_s, config.proximity_range_m)
+    offset = np.where(config.avoidance_enabled, heading_offset_rad(reading), 0.0)
+    los = los_heading_rad(north, east, steering.north_m, steering.east_m)
+    orbit = orbit_heading_rad(north, east, steering.north_m, steering.east_m, config.orbit_radius_m)
+    command = np.where(steering.orbiting, orbit, los) + offset
+    heading = smooth_heading(
+        state.heading_command_rad,
+        command,
+        dm.control_dt_s,
+        config.filter_time_constant_s,
+        config.turn_rate_limit_radps,
+    )
+    # Rates for the derivative terms, as the IMU and air data would give them.
+    x_dot = state.x @ dm.model.a.T + state.controls @ dm.model.b.T
+    error = np.column_stack(
+        (
+            steering.altitude_m + state.position_ned_m[:, 2],
+            -state.x[:, S.U],
+            -state.x[:, S.V],
+            wrap_pi(heading - psi),
+        )
+    )
+    rate = np.column_stack(
+        (-state.velocity_ned_mps[:, 2], x_dot[:, S.U], x_dot[:, S.V], x_dot[:, S.PSI])
+    )
+    controls, integral = pid_step(config.gains, state.integral, error, rate, dm.control_dt_s)
+    return replace(
+        state,
+        controls=controls,
+        integral=integral,
+        heading_command_rad=heading,
+        heading_offset_rad=offset,
+        proximity=reading,
+    )
+
+
+def advance(
+    dm: DiscreteModel, state: FleetState, gust_mps: NDArray[np.float64] | None = None
+) -> FleetState:
+    """Fly one control period with ``state.controls`` held.
+
+    `gust_mps`, shape (n, 3), is a random body-velocity disturbance (u, v, w)
+    applied at the end of the period, m/s; None for still air.
+    """
+    prop = propagate(dm, state.x, state.controls, state.velocity_ned_mps)
+    x = prop.x
+    if gust_mps is not None:
+        x = x.copy()
+        x[:, S.U : S.W + 1] += gust_mps
+    return replace(
+        state,
+        time_s=state.time_s + dm.control_dt_s,
+        x=x,
+        position_ned_m=state.position_ned_m + prop.displacement_ned_m,
+        velocity_ned_mps=prop.velocity_ned_mps,
+    )
+
+
+@dataclass(frozen=True)
+class WaypointReached:
+    """Vehicle `vehicle` (0-based) came inside the acceptance radius of route item `index`."""
+
+    vehicle: int
+    index: int
+    time_s: float
+
+
+@dataclass(frozen=True)
+class ProximityTelemetry:
+    """Proximity-sensor state of one vehicle.
+
+    Attributes
+    ----------
+    port_alert, starboard_alert : bool
+    port_range_m, starboard_range_m : float or None
+        Range to the nearest detected obstacle edge, metres; None when clear.
+    heading_offset_rad : float
+        Avoidance offset added to the heading command (+ starboard, - port).
+    """
+
+    port_alert: bool
+    starboard_alert: bool
+    port_range_m: float | None
+    starboard_range_m: float | None
+    heading_offset_rad: float
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """Snapshot of one vehicle: SI units, local NED frame, total (trim + perturbation) values.
+
+    Attributes
+    ----------
+    time_s : float
+    north_m, east_m, down_m : float
+        Position from the mission origin.
+    u_mps, v_mps, w_mps : float
+        Body-axes velocity.
+    p_radps, q_radps, r_radps : float
+        Body rates.
+    phi_rad, theta_rad, psi_rad : float
+        Euler attitude (bank, pitch, heading).
+    velocity_north_mps, velocity_east_mps, velocity_down_mps : float
+        Ground velocity.
+    fitness : float
+        Primary-sensor fitness, 0..1.
+    proximity : ProximityTelemetry
+    current_index : int or None
+        Route item being flown; None while orbiting.
+    """
+
+    time_s: float
+    north_m: float
+    east_m: float
+    down_m: float
+    u_mps: float
+    v_mps: float
+    w_mps: float
+    p_radps: float
+    q_radps: float
+    r_radps: float
+    phi_rad: float
+    theta_rad: float
+    psi_rad: float
+    velocity_north_mps: float
+    velocity_east_mps: float
+    velocity_down_mps: float
+    fitness: float
+    proximity: ProximityTelemetry
+    current_index: int | None
+
+
+@dataclass(frozen=True)
+class FleetSnapshot:
+    """The whole fleet at one instant, arrays with one element per vehicle (cheap to record)."""
+
+    time_s: float
+    position_ned_m: NDArray[np.float64]
+    velocity_ned_mps: NDArray[np.float64]
+    body_velocity_mps: NDArray[np.float64]
+    body_rates_radps: NDArray[np.float64]
+    attitude_rad: NDArray[np.float64]
+    fitness: NDArray[np.float64]
+    proximity: ProximityReading
+    heading_offset_rad: NDArray[np.float64]
+
+    def vehicle(self, i: int, current_index: int | None) -> Telemetry:
+        """One vehicle's row as a :class:`Telemetry`."""
+
+        def maybe(value: float) -> float | None:
+            return None if np.isnan(value) else float(value)
+
+        n, e, d = (float(v) for v in self.position_ned_m[i])
+        u, v, w = (float(v) for v in self.body_velocity_mps[i])
+        p, q, r = (float(v) for v in self.body_rates_radps[i])
+        phi, theta, psi = (float(v) for v in self.attitude_rad[i])
+        vn, ve, vd = (float(v) for v in self.velocity_ned_mps[i])
+        port, stbd = self.proximity.port_range_m[i], self.proximity.starboard_range_m[i]
+        return Telemetry(
+            time_s=self.time_s,
+            north_m=n,
+            east_m=e,
+            down_m=d,
+            u_mps=u,
+            v_mps=v,
+            w_mps=w,
+            p_radps=p,
+            q_radps=q,
+            r_radps=r,
+            phi_rad=phi,
+            theta_rad=theta,
+            psi_rad=psi,
+            velocity_north_mps=vn,
+            velocity_east_mps=ve,
+            velocity_down_mps=vd,
+            fitness=float(self.fitness[i]),
+            proximity=ProximityTelemetry(
+                port_alert=not np.isnan(port),
+                starboard_alert=not np.isnan(stbd),
+                port_range_m=maybe(port),
+                starboard_range_m=maybe(stbd),
+                heading_offset_rad=float(self.heading_offset_rad[i]),
+            ),
+            current_index=current_index,
+        )
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """Where a vehicle starts, in trimmed level flight: metres from the origin, heading rad."""
+
+    north_m: float
+    east_m: float
+    altitude_m: float
+    psi_rad: float = 0.0
+
+
+class Fleet:
+    """N simulated Pumas in one world, stepped one control period at a time.
+
+    Parameters
+    ----------
+    dm : DiscreteModel
+        The discretised model (sets the control period and physics step).
+    world : World
+        Targets and obstacles.
+    starts : sequence of StartPose
+        One per vehicle; vehicle i is ``starts[i]``.
+    config : VehicleConfig or sequence of VehicleConfig
+        Shared, or one per vehicle.
+    rng : numpy.random.Generator
+        Source of turbulence; the only randomness in the simulation.
+    gust_mps : float
+        Standard deviation of the random body-velocity kick per control period,
+        m/s (0 for still air).
+
+    Notes
+    -----
+    A vehicle with no route, or past its last item, orbits clockwise at trim
+    speed around the last waypoint (or where it was when the route was
+    cleared): the linear model has no hover.
+    """
+
+    def __init__(
+        self,
+        dm: DiscreteModel,
+        world: World,
+        starts: Sequence[StartPose],
+        config: VehicleConfig | Sequence[VehicleConfig],
+        rng: np.random.Generator,
+        gust_mps: float = 0.0,
+    ) -> None:
+        n = len(starts)
+        self._dm = dm
+        self._world = world
+        self._rng = rng
+        self._gust_mps = gust_mps
+        self._configs = [config] * n if isinstance(config, VehicleConfig) else list(config)
+        if len(self._configs) != n:
+            raise ValueError(f"{len(self._configs)} configs for {n} vehicles")
+        self._packed = pack_config(self._configs)
+        cruise = np.array([s.altitude_m for s in starts], dtype=np.float64)
+        self._state = trimmed_state(
+            dm,
+            np.array([s.north_m for s in starts], dtype=np.float64),
+            np.array([s.east_m for s in starts], dtype=np.float64),
+            cruise,
+            np.array([s.psi_rad for s in starts], dtype=np.float64),
+        )
+        self._cruise_altitude_m = cruise
+        self._routes: list[tuple[Waypoint, ...]] = [() for _ in range(n)]
+        self._current: list[int] = [0] * n
+        self._target_north_m = self._state.position_ned_m[:, 0].copy()
+        self._target_east_m = self._state.position_ned_m[:, 1].copy()
+        self._target_altitude_m = cruise.copy()
+        self._acceptance_m = np.array([c.acceptance_radius_m for c in self._configs])
+        self._orbiting = np.ones(n, dtype=bool)
+
+    @property
+    def size(self) -> int:
+        """Number of vehicles."""
+        return len(self._routes)
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time, seconds."""
+        return self._state.time_s
+
+    @property
+    def state(self) -> FleetState:
+        """The current state arrays (read-only by convention)."""
+        return self._state
+
+    @property
+    def control_dt_s(self) -> float:
+        """Control period, seconds: the time one :meth:`step` advances."""
+        return self._dm.control_dt_s
+
+    def config(self, vehicle: int) -> VehicleConfig:
+        """The run-time configuration of a vehicle."""
+        return self._configs[vehicle]
+
+    def set_config(self, vehicle: int, config: VehicleConfig) -> None:
+        """Change a vehicle's configuration; takes effect at the next step."""
+        self._configs[vehicle] = config
+        self._packed = pack_config(self._configs)
+        self._steer_to_current(vehicle)
+
+    def route(self, vehicle: int) -> tuple[tuple[Waypoint, ...], int]:
+        """A vehicle's route and its current index (== len(route) once finished)."""
+        return self._routes[vehicle], self._current[vehicle]
+
+    def set_route(self, vehicle: int, waypoints: Sequence[Waypoint], current: int = 0) -> None:
+        """Replace a vehicle's route at once and turn toward item `current`.
+
+        An empty route (or `current` past the end) makes the vehicle orbit where it is.
+        """
+        if not 0 <= current <= len(waypoints):
+            raise IndexError(f"current item {current} outside a route of {len(waypoints)}")
+        self._routes[vehicle] = tuple(waypoints)
+        self._current[vehicle] = current
+        if current == len(waypoints):
+            self._orbit(vehicle, *self._state.position_ned_m[vehicle, :2])
+        else:
+            self._steer_to_current(vehicle)
+
+    def set_current(self, vehicle: int, index: int) -> None:
+        """Jump to route item `index` of the current route."""
+        self.set_route(vehicle, self._routes[vehicle], index)
+
+    def _orbit(self, vehicle: int, north_m: float, east_m: float) -> None:
+        self._orbiting[vehicle] = True
+        self._target_north_m[vehicle] = north_m
+        self._target_east_m[vehicle] = east_m
+
+    def _steer_to_current(self, vehicle: int) -> None:
+        route, index = self._routes[vehicle], self._current[vehicle]
+        if index >= len(route):
+            return
+        wp = route[index]
+        cfg = self._configs[vehicle]
+        self._orbiting[vehicle] = False
+        self._target_north_m[vehicle] = wp.north_m
+        self._target_east_m[vehicle] = wp.east_m
+        self._target_altitude_m[vehicle] = (
+            self._cruise_altitude_m[vehicle] if wp.altitude_m is None else wp.altitude_m
+        )
+        self._acceptance_m[vehicle] = (
+            cfg.acceptance_radius_m if wp.acceptance_radius_m is None else wp.acceptance_radius_m
+        )
+
+    def _advance_routes(self) -> list[WaypointReached]:
+        pos = self._state.position_ned_m
+        reached = (
+            within_acceptance(
+                pos[:, 0], pos[:, 1], self._target_north_m, self._target_east_m, self._acceptance_m
+            )
+            & ~self._orbiting
+        )
+        events = []
+        # Python per vehicle only where a waypoint was reached this step.
+        for vehicle in np.flatnonzero(reached).tolist():
+            index = self._current[vehicle]
+            events.append(WaypointReached(vehicle, index, self._state.time_s))
+            self._current[vehicle] = index + 1
+            if index + 1 == len(self._routes[vehicle]):
+                wp = self._routes[vehicle][index]
+                self._orbit(vehicle, wp.north_m, wp.east_m)
+            else:
+                self._steer_to_current(vehicle)
+        return events
+
+    def step(self) -> list[WaypointReached]:
+        """Advance one control period; returns the waypoints reached at its start."""
+        events = self._advance_routes()
+        steering = Steering(
+            north_m=self._target_north_m,
+            east_m=self._target_east_m,
+            altitude_m=self._target_altitude_m,
+            orbiting=self._orbiting,
+        )
+        state = control_update(self._dm, self._packed, self._world, self._state, steering)
+        gust = (
+            self._rng.normal(0.0, self._gust_mps, size=(self.size, 3))
+            if self._gust_mps > 0.0
+            else None
+        )
+        self._state = advance(self._dm, state, gust)
+        return events
+
+    def snapshot(self) -> FleetSnapshot:
+        """All vehicles' telemetry as arrays (computes the primary sensor's fitness)."""
+        st = self._state
+        model = self._dm.model
+        x = st.x
+        body = x[:, S.U : S.W + 1] + np.array([model.trim_u_mps, 0.0, model.trim_w_mps])
+        attitude = x[:, S.PHI : S.PSI + 1] + np.array(
+            [model.trim_phi_rad, model.trim_theta_rad, 0.0]
+        )
+        return FleetSnapshot(
+            time_s=st.time_s,
+            position_ned_m=st.position_ned_m,
+            velocity_ned_mps=st.velocity_ned_mps,
+            body_velocity_mps=body,
+            body_rates_radps=x[:, S.P : S.R + 1],
+            attitude_rad=attitude,
+            fitness=scan_fitness(
+                st.position_ned_m[:, 0],
+                st.position_ned_m[:, 1],
+                self._world.targets,
+                self._packed.scan_radius_m,
+            ),
+            proximity=st.proximity,
+            heading_offset_rad=st.heading_offset_rad,
+        )
+
+    def telemetry(self, vehicle: int) -> Telemetry:
+        """One vehicle's telemetry snapshot."""
+        index = None if self._orbiting[vehicle] else self._current[vehicle]
+        return self.snapshot().vehicle(vehicle, index)
