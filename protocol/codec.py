@@ -1,0 +1,142 @@
+"""MAVLink 2 framing for one endpoint: encode with an advancing sequence, decode datagrams.
+
+``Codec`` wraps one generated ``mavlink.MAVLink`` object (no file, no
+callbacks, no environment lookups) and adds the two things a datagram
+transport needs:
+
+- ``encode(msg)`` packs a MAVLink 2 frame with this endpoint's system and
+  component ids and advances the sequence number by one per frame (pymavlink's
+  ``pack`` alone does not; only its ``send`` does).
+- ``decode_datagram(data)`` decodes every frame of one datagram on its own:
+  nothing is carried over to the next datagram, so a truncated frame cannot
+  poison what follows. It never raises. Frames that cannot be used (garbage
+  bytes, bad CRC, bad length or flags, truncated, unknown message id) are
+  counted in ``bad_count`` and skipped; after a bad frame the scan resyncs
+  on the next start-of-frame byte, as MAVLink's C parser does.
+
+The frame scan is done here rather than with pymavlink's byte-at-a-time
+``parse_buffer``; each candidate frame is then checked and unpacked by the
+generated ``MAVLink.decode`` (CRC with CRC_EXTRA, length, payload), so the
+wire semantics are pymavlink's. MAVLink 1 frames are decoded too (tools
+that fall back to v1 still reach us); we only ever send MAVLink 2.
+"""
+
+from __future__ import annotations
+
+from protocol.dialect_module import MAVLinkMessage, mavlink
+
+_STX_V2 = mavlink.PROTOCOL_MARKER_V2  # 0xFD
+_STX_V1 = mavlink.PROTOCOL_MARKER_V1  # 0xFE
+_V2_OVERHEAD = 12  # 10-byte header + 2-byte CRC
+_V1_OVERHEAD = 8  # 6-byte header + 2-byte CRC
+_SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+_IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+_UNKNOWN = mavlink.MAVLink_unknown
+
+
+class Codec:
+    """Encoder and datagram decoder of one MAVLink system/component.
+
+    ``system_id`` and ``component_id`` go into the header of every encoded
+    frame. Counters: ``sent_count`` (frames encoded), ``received_count``
+    (frames decoded), ``bad_count`` (unusable frames or garbage runs).
+    """
+
+    __slots__ = ("_decode", "_mav", "bad_count", "received_count", "sent_count")
+
+    def __init__(self, system_id: int, component_id: int) -> None:
+        if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
+            raise ValueError(f"system/component id out of 0..255: {system_id}/{component_id}")
+        self._mav = mavlink.MAVLink(None, system_id, component_id)
+        self._mav.robust_parsing = True
+        self._decode = self._mav.decode
+        self.sent_count = 0
+        self.received_count = 0
+        self.bad_count = 0
+
+    @property
+    def system_id(self) -> int:
+        return int(self._mav.srcSystem)
+
+    @property
+    def component_id(self) -> int:
+        return int(self._mav.srcComponent)
+
+    @property
+    def seq(self) -> int:
+        """Sequence number the next encoded frame will carry (0..255)."""
+        return int(self._mav.seq)
+
+    def encode(self, msg: MAVLinkMessage) -> bytes:
+        """One MAVLink 2 frame for ``msg``, from this system/component; advances seq."""
+        mav = self._mav
+        frame = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.sent_count += 1
+        return frame
+
+    def decode_datagram(self, data: bytes) -> list[MAVLinkMessage]:
+        """Every valid frame in ``data``, in order. Never raises; counts bad frames."""
+        if type(data) is not bytes:
+            data = bytes(data)
+        out: list[MAVLinkMessage] = []
+        n = len(data)
+        i = 0
+        bad = 0
+        decode = self._decode
+        while i < n:
+            stx = data[i]
+            if stx == _STX_V2:
+                if n - i < _V2_OVERHEAD:
+                    bad += 1
+                    break
+                flags = data[i + 2]
+                if flags & ~_IFLAG_SIGNED:
+                    bad += 1
+                    i = self._resync(data, i + 1)
+                    continue
+                end = i + data[i + 1] + _V2_OVERHEAD
+                if flags & _IFLAG_SIGNED:
+                    end += _SIGNATURE_LEN
+            elif stx == _STX_V1:
+                if n - i < _V1_OVERHEAD:
+                    bad += 1
+                    break
+                end = i + data[i + 1] + _V1_OVERHEAD
+            else:
+                bad += 1
+                i = self._resync(data, i + 1)
+                continue
+            if end > n:
+                # Truncated frame: its bytes may hide a whole frame behind a
+                # false start byte, so look again one byte on.
+                bad += 1
+                i = self._resync(data, i + 1)
+                continue
+            try:
+                msg = decode(bytearray(data[i:end]))
+            except Exception:
+                bad += 1
+                i = self._resync(data, i + 1)
+                continue
+            if type(msg) is _UNKNOWN:
+                bad += 1
+                i = end
+                continue
+            out.append(msg)
+            i = end
+        if bad:
+            self.bad_count += bad
+        self.received_count += len(out)
+        return out
+
+    @staticmethod
+    def _resync(data: bytes, start: int) -> int:
+        """Index of the next start-of-frame byte at or after ``start`` (or len)."""
+        v2 = data.find(b"\xfd", start)
+        v1 = data.find(b"\xfe", start)
+        if v2 < 0:
+            return v1 if v1 >= 0 else len(data)
+        if v1 < 0:
+            return v2
+        return min(v1, v2)

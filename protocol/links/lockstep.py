@@ -1,0 +1,205 @@
+"""An in-memory datagram network driven by an explicit clock, for tests and headless runs.
+
+Nodes are attached at addresses; every datagram a node sends goes, as bytes,
+through ``Node.receive_datagram`` of the node at the destination after the
+link's latency, unless the link loses it. Unaddressed datagrams go to the
+sender's recent peers and its configured ``outputs`` (as over UDP). Time only
+moves when the caller says: ``advance_to(t)`` processes, in time order, every
+delivery and every node timer up to ``t``; ``run_until(pred, deadline_s)``
+advances in steps until ``pred()`` holds.
+
+Each directed link (src -> dst) has a ``LinkProfile``: loss and duplication
+probabilities, base latency plus uniform jitter, and a reorder probability
+(the datagram is held back by an extra uniform delay up to ``reorder_delay_s``,
+so later ones overtake it). All randomness comes from one seeded numpy
+``Generator``, and ties are broken by a counter, so a run is a pure function
+of the seed and the inputs.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.node import Address, Node
+
+_MIN_STEP_S = 1e-6
+
+
+@dataclass(frozen=True)
+class LinkProfile:
+    """Impairments of one direction of a link (probabilities 0..1, times in seconds)."""
+
+    loss: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    reorder_delay_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("loss", "duplicate", "reorder"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be within [0, 1], got {value}")
+        if min(self.latency_s, self.jitter_s, self.reorder_delay_s) < 0:
+            raise ValueError("latency_s, jitter_s and reorder_delay_s must be >= 0")
+
+
+PERFECT = LinkProfile()
+
+
+@dataclass
+class LinkCounters:
+    sent: int = 0
+    delivered: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    reordered: int = 0
+    undeliverable: int = 0  # destination address has no node
+
+
+@dataclass
+class _Attachment:
+    node: Node
+    address: Address
+    outputs: tuple[Address, ...]
+    next_timer_check_s: float = -np.inf
+
+
+class LockstepNetwork:
+    """Nodes at addresses, a clock, and seeded impairments; see the module docstring."""
+
+    def __init__(
+        self,
+        seed: int | np.random.Generator = 0,
+        *,
+        default_profile: LinkProfile = PERFECT,
+        start_s: float = 0.0,
+    ) -> None:
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.default_profile = default_profile
+        self.now_s = start_s
+        self.counters = LinkCounters()
+        self._nodes: dict[Address, _Attachment] = {}
+        self._profiles: dict[tuple[Address, Address], LinkProfile] = {}
+        self._queue: list[tuple[float, int, Address, Address, bytes]] = []
+        self._tiebreak = 0
+
+    # -- topology ----------------------------------------------------------------
+    def attach(self, node: Node, address: Address, outputs: Iterable[Address] = ()) -> None:
+        """Put ``node`` at ``address``; unaddressed sends also go to ``outputs``."""
+        if address in self._nodes:
+            raise ValueError(f"address {address} already taken")
+        self._nodes[address] = _Attachment(node, address, tuple(outputs))
+
+    def node_at(self, address: Address) -> Node:
+        return self._nodes[address].node
+
+    def set_profile(
+        self, src: Address, dst: Address, profile: LinkProfile, *, both_ways: bool = True
+    ) -> None:
+        """Impairments from ``src`` to ``dst`` (and back, unless ``both_ways`` is False)."""
+        self._profiles[(src, dst)] = profile
+        if both_ways:
+            self._profiles[(dst, src)] = profile
+
+    def profile(self, src: Address, dst: Address) -> LinkProfile:
+        return self._profiles.get((src, dst), self.default_profile)
+
+    # -- time ----------------------------------------------------------------------
+    def flush(self) -> None:
+        """Take what every node queued (outside a delivery or timer) and put it on the wire."""
+        for att in self._nodes.values():
+            self._pump(att)
+
+    def advance_to(self, t_s: float) -> None:
+        """Process every delivery and timer up to and including ``t_s``; the clock ends at it."""
+        if t_s < self.now_s:
+            raise ValueError(f"time runs forward: {t_s} < {self.now_s}")
+        self.flush()
+        while True:
+            t_next, att = self._next_timer()
+            t_deliver = self._queue[0][0] if self._queue else np.inf
+            if min(t_next, t_deliver) > t_s:
+                break
+            if t_deliver <= t_next:
+                t, _, src, dst, data = heapq.heappop(self._queue)
+                self.now_s = max(self.now_s, t)
+                target = self._nodes.get(dst)
+                if target is None:
+                    self.counters.undeliverable += 1
+                    continue
+                self.counters.delivered += 1
+                target.node.receive_datagram(data, src, self.now_s)
+                self._pump(target)
+            else:
+                assert att is not None
+                self.now_s = max(self.now_s, t_next)
+                att.node.handle_timer(self.now_s)
+                self._pump(att)
+                deadline = att.node.get_timer()
+                if deadline is not None and deadline <= self.now_s:
+                    # A service that does not move its deadline must not spin the loop.
+                    att.next_timer_check_s = self.now_s + _MIN_STEP_S
+        self.now_s = t_s
+
+    def run_until(
+        self, predicate: Callable[[], bool], deadline_s: float, step_s: float = 0.01
+    ) -> bool:
+        """Advance by ``step_s`` until ``predicate()`` holds or ``deadline_s``; True if it held."""
+        if step_s <= 0:
+            raise ValueError("step_s must be positive")
+        self.flush()
+        while not predicate():
+            if self.now_s >= deadline_s:
+                return False
+            self.advance_to(min(self.now_s + step_s, deadline_s))
+        return True
+
+    def run_for(self, duration_s: float) -> None:
+        self.advance_to(self.now_s + duration_s)
+
+    # -- internals -------------------------------------------------------------
+    def _next_timer(self) -> tuple[float, _Attachment | None]:
+        best, best_att = np.inf, None
+        for att in self._nodes.values():
+            deadline = att.node.get_timer()
+            if deadline is None:
+                continue
+            deadline = max(deadline, att.next_timer_check_s)
+            if deadline < best:
+                best, best_att = deadline, att
+        return float(best), best_att
+
+    def _pump(self, att: _Attachment) -> None:
+        for data, dest in att.node.datagrams_to_send(self.now_s):
+            if dest is None:
+                for addr in att.node.broadcast_addresses(att.outputs, self.now_s):
+                    self._transmit(att.address, addr, data)
+            else:
+                self._transmit(att.address, dest, data)
+
+    def _transmit(self, src: Address, dst: Address, data: bytes) -> None:
+        self.counters.sent += 1
+        prof = self.profile(src, dst)
+        rng = self.rng
+        if prof.loss and rng.random() < prof.loss:
+            self.counters.lost += 1
+            return
+        copies = 1
+        if prof.duplicate and rng.random() < prof.duplicate:
+            copies = 2
+            self.counters.duplicated += 1
+        for _ in range(copies):
+            delay = prof.latency_s
+            if prof.jitter_s:
+                delay += rng.random() * prof.jitter_s
+            if prof.reorder and rng.random() < prof.reorder:
+                delay += rng.random() * prof.reorder_delay_s
+                self.counters.reordered += 1
+            self._tiebreak += 1
+            heapq.heappush(self._queue, (self.now_s + delay, self._tiebreak, src, dst, data))
