@@ -1,0 +1,140 @@
+"""Node: target filtering, peer routing, service dispatch, timers, counters."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from protocol.codec import Codec
+from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.node import Node
+from protocol.service import Microservice
+
+GCS = ("127.0.0.1", 14550)
+OTHER_GCS = ("127.0.0.1", 14540)
+
+
+class Recorder(Microservice):
+    """Records what it is fed; sends and wakes on request."""
+
+    def __init__(self, timer: float | None = None) -> None:
+        super().__init__()
+        self.seen: list[MAVLinkMessage] = []
+        self.timer = timer
+        self.woken: list[float] = []
+
+    def handle_message(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self.seen.append(msg)
+        self._emit(("seen", msg.get_type()))
+
+    def get_timer(self) -> float | None:
+        return self.timer
+
+    def handle_timer(self, now_s: float) -> None:
+        self.woken.append(now_s)
+        self.timer = None
+
+    def send(self, msg: Any) -> None:
+        self._send(msg)
+
+
+def command(target_system: int, target_component: int) -> MAVLinkMessage:
+    return mavlink.MAVLink_command_long_message(
+        target_system, target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0
+    )
+
+
+def heartbeat() -> MAVLinkMessage:
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, 8, 0, 0, 0, 3)
+
+
+def test_messages_are_dispatched_to_every_service_in_order() -> None:
+    a, b = Recorder(), Recorder()
+    node = Node(1, 1, [a, b])
+    node.receive_datagram(Codec(255, 190).encode(heartbeat()), GCS, 0.0)
+    assert [m.get_type() for m in a.seen] == ["HEARTBEAT"] == [m.get_type() for m in b.seen]
+    assert node.take_events() == [("seen", "HEARTBEAT"), ("seen", "HEARTBEAT")]
+    assert node.counters.received == 1
+
+
+def test_message_for_another_system_is_dropped_and_counted() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    node.receive_datagram(Codec(255, 190).encode(command(7, 1)), GCS, 0.0)
+    assert rec.seen == []
+    assert node.counters.dropped_by_target == 1 and node.counters.received == 0
+
+
+def test_target_component_zero_and_one_both_mean_the_autopilot() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    gcs = Codec(255, 190)
+    for tsys, tcomp in [(1, 0), (1, 1), (0, 0), (1, 100)]:
+        node.receive_datagram(gcs.encode(command(tsys, tcomp)), GCS, 0.0)
+    assert len(rec.seen) == 3  # component 100 (a camera) is not us
+    assert node.counters.dropped_by_target == 1
+
+
+def test_accept_any_target_switches_the_filter_off() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec], accept_any_target=True)
+    node.receive_datagram(Codec(255, 190).encode(command(7, 1)), GCS, 0.0)
+    assert len(rec.seen) == 1
+
+
+def test_gcs_node_accepts_what_targets_its_own_component() -> None:
+    rec = Recorder()
+    gcs = Node(255, 190, [rec])
+    ack = mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 255, 190)
+    other = mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 245, 190)
+    vehicle = Codec(1, 1)
+    gcs.receive_datagram(vehicle.encode(ack), ("127.0.0.1", 14601), 0.0)
+    gcs.receive_datagram(vehicle.encode(other), ("127.0.0.1", 14601), 0.0)
+    assert len(rec.seen) == 1 and gcs.counters.dropped_by_target == 1
+
+
+def test_reply_goes_unicast_to_where_the_target_system_was_heard() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    node.receive_datagram(Codec(255, 190).encode(heartbeat()), GCS, 0.0)
+    node.receive_datagram(Codec(245, 190).encode(heartbeat()), OTHER_GCS, 0.0)
+    rec.send(mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 245, 190))
+    rec.send(mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 200, 190))  # never heard of
+    rec.send(mavlink.MAVLink_heartbeat_message(13, 0, 0, 0, 3, 3))  # no target
+    (ack, dest1), (_, dest2), (_, dest3) = node.datagrams_to_send(0.5)
+    assert dest1 == OTHER_GCS and dest2 is None and dest3 is None
+    assert sorted(node.broadcast_addresses([GCS, ("127.0.0.1", 1)], 0.5)) == sorted(
+        [GCS, OTHER_GCS, ("127.0.0.1", 1)]
+    )
+    (back,) = Codec(245, 190).decode_datagram(ack)
+    assert back.get_srcSystem() == 1 and back.get_srcComponent() == 1  # node's own ids
+    assert node.counters.sent == 3
+
+
+def test_peers_are_forgotten_after_the_peer_timeout() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec], peer_timeout_s=5.0)
+    node.receive_datagram(Codec(255, 190).encode(heartbeat()), GCS, 0.0)
+    assert node.recent_peers(4.9) == [GCS]
+    assert node.address_of(255) == GCS
+    assert node.recent_peers(5.1) == []
+    node.now_s = 5.1
+    assert node.address_of(255) is None
+
+
+def test_timer_is_the_earliest_over_services_and_only_due_services_wake() -> None:
+    early, late, idle = Recorder(2.0), Recorder(5.0), Recorder(None)
+    node = Node(1, 1, [late, idle, early])
+    assert node.get_timer() == 2.0
+    node.handle_timer(2.0)
+    assert early.woken == [2.0] and late.woken == [] and idle.woken == []
+    assert node.get_timer() == 5.0
+    node.add_service(Recorder(1.0))
+    assert node.get_timer() == 1.0
+
+
+def test_garbage_is_counted_bad_and_nothing_is_dispatched() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    node.receive_datagram(b"\xfd\x09garbage-and-more", GCS, 0.0)
+    assert rec.seen == [] and node.counters.bad >= 1
+    assert node.peers == {}  # nothing valid: no peer recorded
