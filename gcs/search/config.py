@@ -1,0 +1,166 @@
+"""Configuration of the search core, built from a mission's ``area:`` and ``search:`` sections."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from protocol.mission_file import Area, SearchSpec
+
+STRATEGIES = ("paper", "lawnmower", "random")
+
+
+@dataclass(frozen=True)
+class SearchArea:
+    """Rectangular search area in the local NED frame, metres.
+
+    Parameters
+    ----------
+    north_m, east_m : tuple of float
+        (low, high) bounds per axis, metres from the mission origin; low < high.
+    """
+
+    north_m: tuple[float, float]
+    east_m: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        if not (self.north_m[0] < self.north_m[1] and self.east_m[0] < self.east_m[1]):
+            raise ValueError(f"empty search area {self.north_m} x {self.east_m}")
+
+    def contains(self, north_m: float, east_m: float) -> bool:
+        """Whether a point lies in the area (edges included)."""
+        return (
+            self.north_m[0] <= north_m <= self.north_m[1]
+            and self.east_m[0] <= east_m <= self.east_m[1]
+        )
+
+    def nearest_inside(self, north_m: float, east_m: float, inset_m: float) -> tuple[float, float]:
+        """The point of the area shrunk by `inset_m` that is nearest to a given point.
+
+        The inset is capped at half the area's extent so the shrunk area never inverts.
+        """
+        inset_n = min(inset_m, 0.5 * (self.north_m[1] - self.north_m[0]))
+        inset_e = min(inset_m, 0.5 * (self.east_m[1] - self.east_m[0]))
+        return (
+            min(max(north_m, self.north_m[0] + inset_n), self.north_m[1] - inset_n),
+            min(max(east_m, self.east_m[0] + inset_e), self.east_m[1] - inset_e),
+        )
+
+
+@dataclass(frozen=True)
+class PinpointCriterion:
+    """When a target's centre estimate counts as pinpointed (all must hold).
+
+    Parameters
+    ----------
+    min_positive_readings : int
+        Readings with fitness above the detection threshold that the fit rests on.
+    max_sigma_m : float
+        Largest allowed 1-sigma error of the estimate along its worst direction, metres
+        (from the least-squares covariance, see :mod:`gcs.search.estimator`).
+    max_bearing_gap_deg : float
+        Largest allowed angular gap between the bearings from the estimate to the positive
+        readings. Below 180 deg the estimate lies inside the readings' convex hull, which
+        rules out the mirror ambiguity of readings taken along a single straight pass;
+        150 deg asks for at least two clearly distinct pass directions.
+    stable_count : int
+        Number of successive estimates (one per `estimate_interval_s`) that must agree.
+    stable_m : float
+        Each of those estimates must lie within this distance of the latest, metres.
+    estimate_interval_s : float
+        Least interval between two re-estimates of a target, simulated seconds; it bounds
+        the cost of the fit at the 5 Hz reading rate.
+    """
+
+    min_positive_readings: int = 10
+    max_sigma_m: float = 15.0
+    max_bearing_gap_deg: float = 150.0
+    stable_count: int = 3
+    stable_m: float = 15.0
+    estimate_interval_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Everything the search core needs, in the mission's units.
+
+    Parameters
+    ----------
+    area : SearchArea
+        The search area.
+    vehicle_ids : tuple of int
+        MAVLink system ids of the fleet.
+    strategy : str
+        ``"paper"`` (taboo evolutionary search), ``"lawnmower"`` or ``"random"``.
+    seed : int
+        The mission's seed; the caller seeds the generator it passes to
+        :func:`gcs.search.make_strategy` with it.
+    bits_per_axis : int
+        Chromosome bits per axis (4: an 8-bit chromosome, a 16 x 16 grid).
+    taboo_radius_m : float
+        A candidate within this distance of a generated or searched point is rejected.
+    acceptance_radius_m : float
+        Waypoint acceptance radius, also the distance at which the strategy counts a
+        waypoint as reached.
+    pinpointers : int
+        UAVs that converge on a detected target (3 of 4 in the paper).
+    scan_radius_m, target_radius_m : float
+        Radii of the primary sensor's scan circle and of the targets, metres.
+    detection_fitness : float
+        A reading is positive (a target is seen) when its fitness exceeds this; 0 as in
+        the paper, raise it for a noisy sensor.
+    fitness_noise_floor : float
+        Least fitness noise (standard deviation) assumed by the estimator's covariance, so
+        that noise-free readings do not claim a zero error.
+    pinpoint : PinpointCriterion
+        When an estimate counts as pinpointed.
+    """
+
+    area: SearchArea
+    vehicle_ids: tuple[int, ...]
+    strategy: str = "paper"
+    seed: int = 0
+    bits_per_axis: int = 4
+    taboo_radius_m: float = 200.0
+    acceptance_radius_m: float = 200.0
+    pinpointers: int = 3
+    scan_radius_m: float = 250.0
+    target_radius_m: float = 250.0
+    detection_fitness: float = 0.0
+    fitness_noise_floor: float = 0.01
+    pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"unknown strategy {self.strategy!r}, expected one of {STRATEGIES}")
+        if not self.vehicle_ids or len(set(self.vehicle_ids)) != len(self.vehicle_ids):
+            raise ValueError(f"vehicle ids must be distinct and non-empty, got {self.vehicle_ids}")
+        if not 1 <= self.bits_per_axis <= 8:
+            raise ValueError(f"bits_per_axis must be in 1..8, got {self.bits_per_axis}")
+        if self.pinpointers < 1:
+            raise ValueError(f"pinpointers must be >= 1, got {self.pinpointers}")
+
+    @property
+    def detection_range_m(self) -> float:
+        """Largest distance between the centres at which the fitness is positive, metres."""
+        return self.scan_radius_m + self.target_radius_m
+
+    @classmethod
+    def from_mission(
+        cls, area: Area, search: SearchSpec, vehicle_ids: Sequence[int]
+    ) -> SearchConfig:
+        """Build from a loaded mission's area and search sections (see protocol.mission_file)."""
+        return cls(
+            area=SearchArea(
+                north_m=(area.north_m[0], area.north_m[1]), east_m=(area.east_m[0], area.east_m[1])
+            ),
+            vehicle_ids=tuple(vehicle_ids),
+            strategy=search.strategy,
+            seed=search.seed,
+            bits_per_axis=search.bits_per_axis,
+            taboo_radius_m=search.taboo_radius_m,
+            acceptance_radius_m=search.acceptance_radius_m,
+            pinpointers=search.pinpointers,
+            scan_radius_m=search.scan_radius_m,
+            target_radius_m=search.target_radius_m,
+        )

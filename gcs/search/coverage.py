@@ -1,0 +1,154 @@
+"""Bookkeeping of where the swarm has been: searched area, coverage and the taboo list.
+
+All of it rests on :class:`CellRaster`, a regular raster of cell centres over the area
+holding a count per cell; a disk adds to (or takes from) the cells whose centres it
+contains. Counts rather than flags let a generated point's taboo be released again when
+the vehicle that was to fly there is lost before reaching it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.search.chromosome import ChromosomeGrid
+from gcs.search.config import SearchArea
+
+
+class CellRaster:
+    """Counts over the centres of an ``n_north`` x ``n_east`` raster of an area.
+
+    Parameters
+    ----------
+    area : SearchArea
+        The area; cell centres sit half a cell in from its edges.
+    n_north, n_east : int
+        Cells per axis.
+    """
+
+    def __init__(self, area: SearchArea, n_north: int, n_east: int) -> None:
+        self._north_lo_m, self._east_lo_m = area.north_m[0], area.east_m[0]
+        self._cell_north_m = (area.north_m[1] - area.north_m[0]) / n_north
+        self._cell_east_m = (area.east_m[1] - area.east_m[0]) / n_east
+        self._north_m = self._north_lo_m + (np.arange(n_north) + 0.5) * self._cell_north_m
+        self._east_m = self._east_lo_m + (np.arange(n_east) + 0.5) * self._cell_east_m
+        self.counts: NDArray[np.int64] = np.zeros((n_north, n_east), dtype=np.int64)
+
+    def add_disk(self, north_m: float, east_m: float, radius_m: float, delta: int = 1) -> None:
+        """Add `delta` to every cell whose centre is within `radius_m` (inclusive) of a point."""
+        # Only the window of cells that can intersect the disk is touched: the call runs
+        # at the 5 Hz reading rate of every vehicle.
+        rows = self._window(
+            north_m, radius_m, self._north_lo_m, self._cell_north_m, self.counts.shape[0]
+        )
+        cols = self._window(
+            east_m, radius_m, self._east_lo_m, self._cell_east_m, self.counts.shape[1]
+        )
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            return
+        dn = self._north_m[rows, None] - north_m
+        de = self._east_m[None, cols] - east_m
+        self.counts[rows, cols] += delta * (dn * dn + de * de <= radius_m * radius_m)
+
+    @staticmethod
+    def _window(
+        value_m: float, radius_m: float, low_m: float, cell_m: float, n_cells: int
+    ) -> slice:
+        first = max(math.floor((value_m - radius_m - low_m) / cell_m), 0)
+        last = min(math.ceil((value_m + radius_m - low_m) / cell_m) + 1, n_cells)
+        return slice(first, max(first, last))
+
+    def marked(self) -> NDArray[np.bool_]:
+        """Cells with a positive count, same shape as the raster."""
+        return np.asarray(self.counts > 0)
+
+
+class Coverage:
+    """Where the primary sensor has looked, and which chromosome grid points that rules out.
+
+    Parameters
+    ----------
+    grid : ChromosomeGrid
+        The chromosome grid; its points are the taboo candidates.
+    scan_radius_m : float
+        Radius of the scan circle, metres: the coverage fraction counts the area within
+        it of any reading position.
+    taboo_radius_m : float
+        A grid point within this distance of a reading position counts as searched.
+    cells_per_scan_radius : int
+        Resolution of the coverage raster: its cells are about
+        ``scan_radius_m / cells_per_scan_radius`` wide.
+    """
+
+    def __init__(
+        self,
+        grid: ChromosomeGrid,
+        scan_radius_m: float,
+        taboo_radius_m: float,
+        cells_per_scan_radius: int = 5,
+    ) -> None:
+        area = grid.area
+        cell_m = scan_radius_m / cells_per_scan_radius
+        self._scan_radius_m = scan_radius_m
+        self._taboo_radius_m = taboo_radius_m
+        self._scanned = CellRaster(
+            area,
+            max(1, math.ceil((area.north_m[1] - area.north_m[0]) / cell_m)),
+            max(1, math.ceil((area.east_m[1] - area.east_m[0]) / cell_m)),
+        )
+        self._searched_codes = CellRaster(area, grid.cells_per_axis, grid.cells_per_axis)
+
+    def mark_scan(self, north_m: float, east_m: float) -> None:
+        """Record a reading taken at a position: its scan circle is searched."""
+        self._scanned.add_disk(north_m, east_m, self._scan_radius_m)
+        self._searched_codes.add_disk(north_m, east_m, self._taboo_radius_m)
+
+    def fraction(self) -> float:
+        """Fraction of the area covered by at least one scan circle, 0..1."""
+        return float(self._scanned.marked().mean())
+
+    def searched_codes(self) -> NDArray[np.bool_]:
+        """Per chromosome code (flat index), whether a reading was taken within the taboo radius."""
+        return self._searched_codes.marked().ravel()
+
+
+class TabooList:
+    """The paper's taboo list: grid points generated or searched may not be generated again.
+
+    Parameters
+    ----------
+    grid : ChromosomeGrid
+        The chromosome grid.
+    coverage : Coverage
+        The searched area, shared with the strategy that records the readings.
+    taboo_radius_m : float
+        A candidate within this distance of a generated point is rejected.
+    """
+
+    def __init__(self, grid: ChromosomeGrid, coverage: Coverage, taboo_radius_m: float) -> None:
+        self._grid = grid
+        self._coverage = coverage
+        self._taboo_radius_m = taboo_radius_m
+        self._generated = CellRaster(grid.area, grid.cells_per_axis, grid.cells_per_axis)
+
+    def add_generated(self, code: int) -> None:
+        """Taboo the neighbourhood of a newly generated point."""
+        self._generated.add_disk(*self._grid.decode(code), self._taboo_radius_m)
+
+    def release_generated(self, code: int) -> None:
+        """Undo :meth:`add_generated` for a point that will not be flown after all."""
+        self._generated.add_disk(*self._grid.decode(code), self._taboo_radius_m, delta=-1)
+
+    def tabooed(self) -> NDArray[np.bool_]:
+        """Per code, whether it lies within the taboo radius of a generated or searched point."""
+        return np.asarray(self._generated.marked().ravel() | self._coverage.searched_codes())
+
+    def is_tabooed(self, code: int) -> bool:
+        """Whether one code is tabooed."""
+        return bool(self.tabooed()[code])
+
+    def exhausted(self) -> bool:
+        """Whether no untabooed grid point is left: the area counts as fully searched."""
+        return bool(self.tabooed().all())

@@ -1,0 +1,151 @@
+"""Least-squares estimate of a target's centre from fitness readings.
+
+The primary sensor's fitness is a known function of the distance between the scan
+centre (under the vehicle) and the target centre, ``geometry.circles.fitness``. Given
+readings ``f_i`` at positions ``p_i`` the centre ``c`` minimises
+
+    sum_i (fitness(|p_i - c|) - f_i)**2
+
+Zero readings take part unchanged: their residual is zero wherever ``c`` is farther than
+the detection range (scan plus target radius) from ``p_i`` and grows if the estimate
+wanders closer, so they act as one-sided constraints that push the estimate away from
+where the sensor saw nothing (they break the mirror ambiguity of a single pass).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from geometry.circles import fitness
+
+
+@dataclass(frozen=True)
+class CentreFit:
+    """A least-squares centre estimate.
+
+    Parameters
+    ----------
+    north_m, east_m : float
+        The estimated centre, metres.
+    sigma_m : float
+        1-sigma error along the worst direction, metres: the square root of the largest
+        eigenvalue of ``s**2 (J^T J)^-1``, with ``s**2`` the residual variance (floored)
+        and ``J`` the Jacobian at the solution; infinite when the readings do not fix
+        the centre (``J^T J`` singular).
+    rms_residual : float
+        Root mean square residual fitness at the solution over the informative readings
+        (positive, or zero but predicted positive).
+    """
+
+    north_m: float
+    east_m: float
+    sigma_m: float
+    rms_residual: float
+
+
+def fit_centre(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    fitness_values: ArrayLike,
+    scan_radius_m: float,
+    target_radius_m: float,
+    starts: list[tuple[float, float]],
+    fitness_noise_floor: float,
+) -> CentreFit:
+    """Estimate a target's centre from readings by nonlinear least squares.
+
+    Parameters
+    ----------
+    north_m, east_m, fitness_values : array_like
+        The readings: positions (metres) and fitness (0..1), equal lengths, at least 3.
+    scan_radius_m, target_radius_m : float
+        Radii of the scan and target circles, metres.
+    starts : list of (north_m, east_m)
+        Initial guesses; the fit runs from each and keeps the lowest cost, since the
+        cost has a local minimum at the mirror image of the centre across a straight pass.
+    fitness_noise_floor : float
+        Least residual standard deviation used for `sigma_m`.
+
+    Returns
+    -------
+    CentreFit
+    """
+    pn = np.asarray(north_m, dtype=np.float64)
+    pe = np.asarray(east_m, dtype=np.float64)
+    f = np.asarray(fitness_values, dtype=np.float64)
+    if pn.size < 3 or not starts:
+        raise ValueError("a centre fit needs at least 3 readings and one start")
+
+    def residuals(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = np.hypot(pn - c[0], pe - c[1])
+        return fitness(d, scan_radius_m, target_radius_m) - f
+
+    best = min(
+        (least_squares(residuals, np.asarray(s, dtype=np.float64), x_scale=100.0) for s in starts),
+        key=lambda r: float(r.cost),
+    )
+    residual = np.asarray(best.fun)
+    # Zero readings out of range fit exactly whatever the centre: counting them would
+    # dilute the residual variance, so it comes from the informative readings only.
+    informative = (f > 0.0) | (residual != 0.0)
+    dof = max(int(np.count_nonzero(informative)) - 2, 1)
+    variance = max(float(np.sum(residual[informative] ** 2)) / dof, fitness_noise_floor**2)
+    return CentreFit(
+        north_m=float(best.x[0]),
+        east_m=float(best.x[1]),
+        sigma_m=_worst_sigma_m(np.asarray(best.jac), variance),
+        rms_residual=math.sqrt(float(np.mean(residual[informative] ** 2))),
+    )
+
+
+def _worst_sigma_m(jacobian: NDArray[np.float64], variance: float) -> float:
+    information = jacobian.T @ jacobian
+    eigenvalues = np.linalg.eigvalsh(information)
+    # A near-zero eigenvalue means a direction the readings do not constrain.
+    if eigenvalues[0] <= 1e-12 * max(float(eigenvalues[-1]), 1e-300):
+        return math.inf
+    return math.sqrt(variance / float(eigenvalues[0]))
+
+
+def max_bearing_gap_rad(
+    centre_north_m: float, centre_east_m: float, north_m: ArrayLike, east_m: ArrayLike
+) -> float:
+    """Largest angular gap between the bearings from a centre to a set of points, radians.
+
+    Below pi the centre lies strictly inside the points' convex hull; 2 pi for one point.
+    """
+    bearings = np.sort(
+        np.arctan2(
+            np.asarray(east_m, dtype=np.float64) - centre_east_m,
+            np.asarray(north_m, dtype=np.float64) - centre_north_m,
+        )
+    )
+    if bearings.size == 0:
+        return 2.0 * math.pi
+    gaps = np.diff(np.append(bearings, bearings[0] + 2.0 * math.pi))
+    return float(gaps.max())
+
+
+def principal_mirror(
+    point_north_m: float, point_east_m: float, north_m: ArrayLike, east_m: ArrayLike
+) -> tuple[float, float]:
+    """Mirror image of a point across the principal line (least-squares line) of a point set.
+
+    A target seen along one straight pass fits equally well on either side of it; the
+    mirror of the current estimate is the other candidate worth starting a fit from.
+    """
+    pts = np.column_stack(
+        [np.asarray(north_m, dtype=np.float64), np.asarray(east_m, dtype=np.float64)]
+    )
+    mean = pts.mean(axis=0)
+    # The principal direction is the leading right-singular vector of the centred points.
+    direction = np.linalg.svd(pts - mean, full_matrices=False)[2][0]
+    offset = np.array([point_north_m, point_east_m]) - mean
+    along = float(offset @ direction) * direction
+    mirrored = mean + 2.0 * along - offset
+    return float(mirrored[0]), float(mirrored[1])

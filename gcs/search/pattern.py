@@ -1,0 +1,39 @@
+"""The interface of a search pattern: where a searching vehicle goes next."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+
+class SearchPattern(Protocol):
+    """Generates search points; the swarm core (strategy.py) does everything else.
+
+    Roles, migration, pinpointing and coverage are common to every strategy, so the
+    comparison between strategies is about the search alone.
+    """
+
+    def next_point(
+        self, vehicle_id: int, from_north_m: float, from_east_m: float
+    ) -> tuple[float, float] | None:
+        """The next search point for a vehicle whose plan ends at the given point.
+
+        Returns None when the pattern has nothing left to search.
+        """
+        ...
+
+    def release(
+        self,
+        vehicle_id: int,
+        points: Sequence[tuple[float, float]],
+        last_position: tuple[float, float] | None,
+    ) -> None:
+        """Give back search points a vehicle will not fly (lost, or its role changed).
+
+        `last_position` is where the vehicle was last seen, if known.
+        """
+        ...
+
+    def exhausted(self) -> bool:
+        """Whether the pattern has nothing left to search."""
+        ...

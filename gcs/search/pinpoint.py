@@ -1,0 +1,300 @@
+"""Pinpointing a detected target: the paper's adaptive algorithm, then passes across the estimate.
+
+The paper's adaptive-evolutionary algorithm keeps a "best guess so far": the nearest
+chromosome of the position with the highest fitness read on the target, and mutates it
+at a rate that falls as that fitness rises, so successive points close in on the target.
+The grid cannot place a target better than its spacing, so each target also carries a
+least-squares estimate of its centre (:mod:`gcs.search.estimator`); once that estimate
+is finer than the grid, pinpointers fly straight passes across it instead, in turning
+directions, which brings in readings near fitness 1 from several sides.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid
+from gcs.search.config import SearchConfig
+from gcs.search.estimator import CentreFit, fit_centre, max_bearing_gap_rad, principal_mirror
+from gcs.search.records import BestGuessUpdate, EstimateUpdate, TargetEstimate
+
+# Successive pass directions step by the golden fraction of a half turn: any run of
+# consecutive passes spreads its directions nearly evenly over [0, pi).
+_PASS_STEP_RAD = math.pi * (math.sqrt(5.0) - 1.0) / 2.0
+
+# Readings taken 8 m apart carry much the same information: a fit uses at most this many,
+# evenly spread over the target's record, which bounds its cost during long pinpointing.
+_MAX_FIT_READINGS = 400
+
+
+def adaptive_mutation_rate(fitness: float) -> float:
+    """Per-bit flip probability of the adaptive algorithm: ``0.5 * (1 - fitness)``.
+
+    Why this law: at fitness 0 it is the blind search's maximum mutation (0.5 makes
+    the child uniform, nothing is known), at fitness 1 the best guess already covers the
+    target and is kept unchanged, and in between it falls linearly because ``1 - f`` is
+    nearly proportional to the distance left to the centre: for equal scan and target
+    radii r, ``f(d) ~= 1 - 2 d / (pi r)`` near the centre, so the expected number of
+    flipped bits shrinks in step with the remaining error.
+    """
+    return MAX_MUTATION_RATE * (1.0 - min(max(fitness, 0.0), 1.0))
+
+
+@dataclass(frozen=True)
+class BestGuess:
+    """The adaptive algorithm's best guess so far.
+
+    Parameters
+    ----------
+    code : int
+        Nearest chromosome of the position of the best reading.
+    fitness : float
+        Fitness of that reading.
+    north_m, east_m : float
+        Where it was taken, metres.
+    """
+
+    code: int
+    fitness: float
+    north_m: float
+    east_m: float
+
+
+def improve_best_guess(
+    best: BestGuess, grid: ChromosomeGrid, north_m: float, east_m: float, fitness: float
+) -> BestGuess:
+    """The best guess after a reading: replaced only by a strictly higher fitness."""
+    if fitness <= best.fitness:
+        return best
+    return BestGuess(grid.encode(north_m, east_m), fitness, north_m, east_m)
+
+
+def crossing_pass(
+    centre: tuple[float, float],
+    direction_rad: float,
+    start: tuple[float, float],
+    approach_m: float,
+    exit_m: float,
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Two waypoints whose straight leg crosses a centre along a direction.
+
+    The pass runs from ``centre - approach_m * u`` to ``centre + exit_m * u``, with ``u``
+    the direction's unit vector flipped if needed so the pass begins at the end nearer
+    `start`. A vehicle released anywhere within the acceptance radius ``a`` of the first
+    point flies a leg that misses the centre by at most
+    ``a * exit_m / (approach_m + exit_m)``.
+
+    Returns
+    -------
+    (entry, exit) : tuple of (north_m, east_m)
+    """
+    u = np.array([math.cos(direction_rad), math.sin(direction_rad)])
+    c = np.asarray(centre, dtype=np.float64)
+    s = np.asarray(start, dtype=np.float64)
+    if np.linalg.norm(s - (c + approach_m * u)) < np.linalg.norm(s - (c - approach_m * u)):
+        u = -u
+    entry, leave = c - approach_m * u, c + exit_m * u
+    return (float(entry[0]), float(entry[1])), (float(leave[0]), float(leave[1]))
+
+
+class TargetTrack:
+    """Everything known of one target: its readings, best guess and centre estimate.
+
+    Positive readings attributed to the target and zero readings taken near it are kept
+    until it is pinpointed; from then on its estimate is frozen (the reported value) and
+    new readings only count.
+
+    Parameters
+    ----------
+    target_id : int
+        1, 2, ... in order of detection.
+    now_s : float
+        Time of the first positive reading, simulated seconds.
+    north_m, east_m, fitness : float
+        That reading.
+    grid : ChromosomeGrid
+        The chromosome grid (for the best guess).
+    config : SearchConfig
+        Radii, detection threshold and the pinpoint criterion.
+    """
+
+    def __init__(
+        self,
+        target_id: int,
+        now_s: float,
+        north_m: float,
+        east_m: float,
+        fitness: float,
+        grid: ChromosomeGrid,
+        config: SearchConfig,
+    ) -> None:
+        self.target_id = target_id
+        self.first_detected_s = now_s
+        self.pinpointed_s: float | None = None
+        self.best = BestGuess(grid.encode(north_m, east_m), fitness, north_m, east_m)
+        self.fit: CentreFit | None = None
+        self.n_positive = 1
+        self._grid = grid
+        self._config = config
+        self._north_m = [north_m]
+        self._east_m = [east_m]
+        self._fitness = [fitness]
+        self._history: deque[tuple[float, float]] = deque(maxlen=config.pinpoint.stable_count)
+        self._last_fit_s = -math.inf
+        self._fresh = True
+        self._passes = 0
+
+    @property
+    def role(self) -> str:
+        """Role name of the vehicles pinpointing this target."""
+        return f"pinpoint t{self.target_id}"
+
+    def centre(self) -> tuple[float, float]:
+        """Current estimate of the centre: the fit if any, else the best reading's position."""
+        if self.fit is None:
+            return self.best.north_m, self.best.east_m
+        return self.fit.north_m, self.fit.east_m
+
+    def sigma_m(self) -> float:
+        """1-sigma error of :meth:`centre`, metres; the detection range before any fit."""
+        if self.fit is None or not math.isfinite(self.fit.sigma_m):
+            return self._config.detection_range_m
+        return self.fit.sigma_m
+
+    def window_m(self) -> float:
+        """Readings closer than this to the centre estimate belong to this target, metres.
+
+        A positive reading puts the centre within the detection range R of the reading;
+        the estimate is off by about its sigma, so the window is R plus three sigma,
+        at least 100 m (model error: readings are taken where the vehicle was, a little
+        off where the sensor looked) and at most R (a fresh target's position is only
+        known to within R).
+        """
+        r = self._config.detection_range_m
+        return r + min(max(3.0 * self.sigma_m(), 100.0), r)
+
+    def distance_m(self, north_m: float, east_m: float) -> float:
+        """Distance from the centre estimate to a point, metres."""
+        c_north, c_east = self.centre()
+        return math.hypot(north_m - c_north, east_m - c_east)
+
+    def good_for_passes(self) -> bool:
+        """Whether the fit is finer than the grid (sigma below half a grid spacing)."""
+        spacing_m = min(self._grid.spacing_north_m, self._grid.spacing_east_m)
+        return self.fit is not None and self.fit.sigma_m < 0.5 * spacing_m
+
+    def next_pass_direction_rad(self) -> float:
+        """Direction of the next pass across this target (shared by its pinpointers)."""
+        self._passes += 1
+        return (self._passes * _PASS_STEP_RAD) % math.pi
+
+    def add_reading(
+        self, now_s: float, vehicle_id: int, north_m: float, east_m: float, fitness: float
+    ) -> BestGuessUpdate | None:
+        """Attribute a reading to this target; report a move of the best guess, if any."""
+        positive = fitness > self._config.detection_fitness
+        if positive:
+            self.n_positive += 1
+        if self.pinpointed_s is None:
+            self._north_m.append(north_m)
+            self._east_m.append(east_m)
+            self._fitness.append(fitness)
+            self._fresh = True
+        if not positive:
+            return None
+        best = improve_best_guess(self.best, self._grid, north_m, east_m, fitness)
+        moved = best.code != self.best.code
+        self.best = best
+        if not moved:
+            return None
+        return BestGuessUpdate(now_s, self.target_id, vehicle_id, best.code, best.fitness)
+
+    def refit(self, now_s: float) -> EstimateUpdate | None:
+        """Re-estimate the centre if new readings came in and the interval has passed."""
+        criterion = self._config.pinpoint
+        if (
+            self.pinpointed_s is not None
+            or not self._fresh
+            or now_s - self._last_fit_s < criterion.estimate_interval_s
+        ):
+            return None
+        f = np.asarray(self._fitness)
+        positive = f > self._config.detection_fitness
+        if np.count_nonzero(positive) < 3:
+            return None
+        pn, pe = np.asarray(self._north_m), np.asarray(self._east_m)
+        centre = self.centre()
+        # Zero readings farther than the window cannot constrain an estimate near the
+        # current one; dropping them keeps the fit small while vehicles criss-cross.
+        near = np.flatnonzero(
+            positive | (np.hypot(pn - centre[0], pe - centre[1]) < self.window_m())
+        )
+        if near.size > _MAX_FIT_READINGS:
+            near = near[np.linspace(0, near.size - 1, _MAX_FIT_READINGS).astype(np.int64)]
+        weights = f[positive]
+        starts = [
+            centre,
+            (
+                float(np.dot(weights, pn[positive]) / weights.sum()),
+                float(np.dot(weights, pe[positive]) / weights.sum()),
+            ),
+            principal_mirror(*centre, pn[positive], pe[positive]),
+        ]
+        self.fit = fit_centre(
+            pn[near],
+            pe[near],
+            f[near],
+            self._config.scan_radius_m,
+            self._config.target_radius_m,
+            starts,
+            self._config.fitness_noise_floor,
+        )
+        self._last_fit_s = now_s
+        self._fresh = False
+        self._history.append(self.centre())
+        return EstimateUpdate(
+            now_s,
+            self.target_id,
+            self.fit.north_m,
+            self.fit.east_m,
+            self.fit.sigma_m,
+            self.n_positive,
+        )
+
+    def meets_pinpoint_criterion(self) -> bool:
+        """Whether the estimate is stable enough to count as pinpointed (see PinpointCriterion)."""
+        criterion = self._config.pinpoint
+        if self.fit is None or self.n_positive < criterion.min_positive_readings:
+            return False
+        if self.fit.sigma_m > criterion.max_sigma_m:
+            return False
+        if len(self._history) < criterion.stable_count:
+            return False
+        latest = self._history[-1]
+        if any(math.dist(h, latest) > criterion.stable_m for h in self._history):
+            return False
+        f = np.asarray(self._fitness)
+        positive = f > self._config.detection_fitness
+        gap_rad = max_bearing_gap_rad(
+            *latest, np.asarray(self._north_m)[positive], np.asarray(self._east_m)[positive]
+        )
+        return gap_rad < math.radians(criterion.max_bearing_gap_deg)
+
+    def estimate(self) -> TargetEstimate:
+        """The public view of this target."""
+        north_m, east_m = self.centre()
+        return TargetEstimate(
+            target_id=self.target_id,
+            north_m=north_m,
+            east_m=east_m,
+            estimate_sigma_m=self.sigma_m(),
+            first_detected_s=self.first_detected_s,
+            pinpointed_s=self.pinpointed_s,
+            best_fitness=self.best.fitness,
+            best_code=self.best.code,
+            n_readings=self.n_positive,
+        )

@@ -1,0 +1,457 @@
+"""The swarm search the ground station drives: one interface, three search patterns.
+
+:class:`SwarmSearch` holds what every strategy shares: migration into the area, the
+searched-area bookkeeping, target detection and pinpointing, role allocation and each
+vehicle's plan. The search pattern (the paper's taboo evolutionary search, or a
+baseline) only says where a searching vehicle goes next, so strategies differ in their
+search alone.
+
+Plans. Each vehicle has a queue of waypoints, head first. The head is consumed as soon
+as a reading is taken within its acceptance radius, so the strategy tracks progress
+from the readings alone; :meth:`SwarmSearch.next_waypoints` returns the current queue
+topped up to the requested length and may be called at any time (it only generates
+what is missing). :meth:`SwarmSearch.replan_needed` names the vehicles whose queue was
+replaced (role change, stale pinpoint passes) and must be uploaded again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Protocol
+
+import numpy as np
+
+from gcs.search.baselines import LawnmowerSearch, RandomSearch
+from gcs.search.chromosome import ChromosomeGrid, mutate
+from gcs.search.config import SearchConfig
+from gcs.search.coverage import Coverage, TabooList
+from gcs.search.paper import TabooEvolutionarySearch
+from gcs.search.pattern import SearchPattern
+from gcs.search.pinpoint import TargetTrack, adaptive_mutation_rate, crossing_pass
+from gcs.search.records import (
+    AreaExhausted,
+    Detection,
+    EnteredArea,
+    Pinpointed,
+    RoleChange,
+    SearchEvent,
+    TargetEstimate,
+    TargetQueued,
+    Waypoint,
+)
+from gcs.search.roles import choose_team, team_size
+
+SEARCH = "search"
+MIGRATE = "migrate"
+LOST = "lost"
+
+# Zero readings this recent seed a new target's constraints: about 100 s of a
+# four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
+_RECENT_READINGS = 2000
+
+
+class SearchStrategy(Protocol):
+    """What the ground station's loop calls; all times are simulated seconds."""
+
+    def observe_reading(
+        self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
+    ) -> None:
+        """A primary-sensor reading taken at a position."""
+        ...
+
+    def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
+        """A vehicle fell silent; its role is taken over."""
+        ...
+
+    def vehicle_found(self, vehicle_id: int, now_s: float) -> None:
+        """A lost vehicle is heard again."""
+        ...
+
+    def next_waypoints(self, vehicle_id: int, now_s: float, count: int) -> list[Waypoint]:
+        """The vehicle's next `count` waypoints, head first (fewer if nothing is left)."""
+        ...
+
+    def replan_needed(self) -> set[int]:
+        """Vehicles whose plan was replaced since the last call (the set is cleared)."""
+        ...
+
+    def targets(self) -> list[TargetEstimate]:
+        """Every target known, in order of detection."""
+        ...
+
+    def roles(self) -> dict[int, str]:
+        """Each vehicle's role: migrate, search, pinpoint t<id> or lost."""
+        ...
+
+    def mode(self) -> str:
+        """migration, search, pinpoint or complete."""
+        ...
+
+    def coverage_fraction(self) -> float:
+        """Fraction of the area scanned so far, 0..1."""
+        ...
+
+    def done(self) -> bool:
+        """Every known target pinpointed and the area fully searched."""
+        ...
+
+    def take_events(self) -> list[SearchEvent]:
+        """Decision events since the last call, oldest first (the list is cleared)."""
+        ...
+
+
+class SwarmSearch:
+    """The shared core of every strategy (see the module docstring).
+
+    Parameters
+    ----------
+    config : SearchConfig
+        The mission's search parameters.
+    grid : ChromosomeGrid
+        The chromosome grid over the area.
+    coverage : Coverage
+        Searched-area bookkeeping, shared with the pattern.
+    pattern : SearchPattern
+        Where searching vehicles go.
+    rng : numpy.random.Generator
+        Seeded generator for the adaptive algorithm's mutations.
+    """
+
+    def __init__(
+        self,
+        config: SearchConfig,
+        grid: ChromosomeGrid,
+        coverage: Coverage,
+        pattern: SearchPattern,
+        rng: np.random.Generator,
+    ) -> None:
+        self._config = config
+        self._grid = grid
+        self._coverage = coverage
+        self._pattern = pattern
+        self._rng = rng
+        self._alive = set(config.vehicle_ids)
+        self._role = dict.fromkeys(config.vehicle_ids, SEARCH)
+        self._entered: set[int] = set()
+        self._migration_issued: set[int] = set()
+        self._position: dict[int, tuple[float, float]] = {}
+        self._plans: dict[int, deque[Waypoint]] = {v: deque() for v in config.vehicle_ids}
+        self._pass_basis: dict[int, tuple[float, float]] = {}
+        self._replan: set[int] = set()
+        self._tracks: list[TargetTrack] = []
+        self._active: TargetTrack | None = None
+        self._todo: deque[TargetTrack] = deque()
+        self._team: tuple[int, ...] = ()
+        self._recent: deque[tuple[float, float, float]] = deque(maxlen=_RECENT_READINGS)
+        self._events: list[SearchEvent] = []
+        self._exhaustion_reported = False
+
+    # --- inputs -------------------------------------------------------------------
+
+    def observe_reading(
+        self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
+    ) -> None:
+        """Record a reading: coverage, plan progress, migration, detection, estimates."""
+        self._position[vehicle_id] = (north_m, east_m)
+        self._coverage.mark_scan(north_m, east_m)
+        plan = self._plans.setdefault(vehicle_id, deque())
+        while plan and math.hypot(plan[0].north_m - north_m, plan[0].east_m - east_m) <= (
+            plan[0].acceptance_radius_m
+        ):
+            if plan.popleft().why == MIGRATE:
+                self._enter(vehicle_id, now_s)
+        if self._config.area.contains(north_m, east_m):
+            self._enter(vehicle_id, now_s)
+        if fitness > self._config.detection_fitness:
+            self._observe_positive(vehicle_id, now_s, north_m, east_m, fitness)
+        else:
+            for track in self._tracks:
+                if track.pinpointed_s is None and track.distance_m(north_m, east_m) < (
+                    track.window_m()
+                ):
+                    track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
+                    self._refit(track, now_s)
+        self._recent.append((north_m, east_m, fitness))
+
+    def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
+        """Drop a vehicle: its unflown search points go back, its role is taken over."""
+        if vehicle_id not in self._alive:
+            return
+        self._alive.discard(vehicle_id)
+        self._set_role(vehicle_id, LOST, now_s, "vehicle lost")
+        self._replan.discard(vehicle_id)
+        self._assign(now_s, f"vehicle {vehicle_id} lost")
+
+    def vehicle_found(self, vehicle_id: int, now_s: float) -> None:
+        """Bring a vehicle back as a searcher, then rebalance the roles."""
+        if vehicle_id in self._alive:
+            return
+        self._alive.add(vehicle_id)
+        self._plans.setdefault(vehicle_id, deque())
+        self._set_role(vehicle_id, SEARCH, now_s, "vehicle found")
+        self._assign(now_s, f"vehicle {vehicle_id} found")
+
+    # --- outputs ------------------------------------------------------------------
+
+    def next_waypoints(self, vehicle_id: int, now_s: float, count: int) -> list[Waypoint]:
+        """The vehicle's plan topped up to `count` waypoints (empty for a lost vehicle)."""
+        if vehicle_id not in self._alive:
+            return []
+        plan = self._plans[vehicle_id]
+        while len(plan) < count:
+            more = self._generate(vehicle_id, now_s)
+            if not more:
+                break
+            plan.extend(more)
+        return list(plan)[:count]
+
+    def replan_needed(self) -> set[int]:
+        """Vehicles whose plan was replaced since the last call; clears the set."""
+        stale = self._replan & self._alive
+        self._replan = set()
+        return stale
+
+    def targets(self) -> list[TargetEstimate]:
+        """Every target known, in order of detection."""
+        return [track.estimate() for track in self._tracks]
+
+    def roles(self) -> dict[int, str]:
+        """Each vehicle's role; a searcher not yet in the area shows as ``migrate``."""
+        return {
+            v: MIGRATE if role == SEARCH and v not in self._entered else role
+            for v, role in sorted(self._role.items())
+        }
+
+    def mode(self) -> str:
+        """``complete``, else ``pinpoint`` while a target is in hand, else ``migration``
+        while a vehicle has yet to reach the area, else ``search``."""
+        if self.done():
+            return "complete"
+        if self._active is not None:
+            return "pinpoint"
+        if any(v not in self._entered for v in self._alive):
+            return "migration"
+        return SEARCH
+
+    def coverage_fraction(self) -> float:
+        """Fraction of the area within the scan radius of some reading, 0..1."""
+        return self._coverage.fraction()
+
+    def done(self) -> bool:
+        """Every known target pinpointed and the area fully searched."""
+        return (
+            self._active is None
+            and not self._todo
+            and all(track.pinpointed_s is not None for track in self._tracks)
+            and self._area_searched()
+        )
+
+    def take_events(self) -> list[SearchEvent]:
+        """Decision events since the last call, oldest first; clears the list."""
+        events, self._events = self._events, []
+        return events
+
+    # --- detection and pinpointing --------------------------------------------------
+
+    def _observe_positive(
+        self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
+    ) -> None:
+        # A positive reading belongs to the nearest target whose window holds it; one
+        # that no window holds is a new target.
+        near = [t for t in self._tracks if t.distance_m(north_m, east_m) < t.window_m()]
+        if near:
+            track = min(near, key=lambda t: t.distance_m(north_m, east_m))
+            update = track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
+            if update is not None:
+                self._events.append(update)
+            self._refit(track, now_s)
+            return
+        track = TargetTrack(
+            len(self._tracks) + 1, now_s, north_m, east_m, fitness, self._grid, self._config
+        )
+        # The zero readings just before the detection (the detecting vehicle's approach
+        # among them) say where the target is not.
+        for n, e, f in self._recent:
+            if f <= self._config.detection_fitness and track.distance_m(n, e) < track.window_m():
+                track.add_reading(now_s, vehicle_id, n, e, f)
+        self._tracks.append(track)
+        self._events.append(Detection(now_s, track.target_id, vehicle_id, north_m, east_m, fitness))
+        if self._active is None:
+            self._active = track
+            self._assign(now_s, f"t{track.target_id} detected")
+        else:
+            self._todo.append(track)
+            self._events.append(
+                TargetQueued(now_s, track.target_id, tuple(t.target_id for t in self._todo))
+            )
+
+    def _refit(self, track: TargetTrack, now_s: float) -> None:
+        update = track.refit(now_s)
+        if update is None:
+            return
+        self._events.append(update)
+        if track.meets_pinpoint_criterion():
+            track.pinpointed_s = now_s
+            north_m, east_m = track.centre()
+            self._events.append(
+                Pinpointed(
+                    now_s, track.target_id, north_m, east_m, track.sigma_m(), track.n_positive
+                )
+            )
+            if track in self._todo:
+                self._todo.remove(track)
+            if track is self._active:
+                self._active = None
+                self._assign(now_s, f"t{track.target_id} pinpointed")
+        elif track is self._active and track.good_for_passes():
+            self._drop_stale_passes(track)
+
+    def _drop_stale_passes(self, track: TargetTrack) -> None:
+        # Pinpoint points planned before the estimate was good, or from an estimate that
+        # has since moved by more than half an acceptance radius, no longer cross the
+        # centre: replan them.
+        centre = track.centre()
+        for v in self._team:
+            plan = self._plans[v]
+            if not plan:
+                continue
+            basis = self._pass_basis.get(v)
+            if basis is None or math.dist(basis, centre) > 0.5 * self._config.acceptance_radius_m:
+                self._clear_plan(v)
+                self._replan.add(v)
+
+    # --- roles ------------------------------------------------------------------------
+
+    def _assign(self, now_s: float, reason: str) -> None:
+        if self._active is None and self._todo:
+            self._active = self._todo.popleft()
+        alive = sorted(self._alive)
+        if self._active is None:
+            self._team = ()
+        else:
+            size = team_size(len(alive), self._config.pinpointers, not self._area_searched())
+            self._team = choose_team(self._team, alive, self._position, self._active.centre(), size)
+        for v in alive:
+            role = self._active.role if self._active is not None and v in self._team else SEARCH
+            self._set_role(v, role, now_s, reason)
+
+    def _set_role(self, vehicle_id: int, role: str, now_s: float, reason: str) -> None:
+        old = self._role[vehicle_id]
+        if old == role:
+            return
+        self._role[vehicle_id] = role
+        self._clear_plan(vehicle_id)
+        self._replan.add(vehicle_id)
+        self._events.append(RoleChange(now_s, vehicle_id, old, role, reason))
+
+    def _clear_plan(self, vehicle_id: int) -> None:
+        plan = self._plans[vehicle_id]
+        self._pattern.release(
+            vehicle_id,
+            [(w.north_m, w.east_m) for w in plan if w.why == SEARCH],
+            self._position.get(vehicle_id),
+        )
+        if any(w.why == MIGRATE for w in plan):
+            self._migration_issued.discard(vehicle_id)
+        plan.clear()
+        self._pass_basis.pop(vehicle_id, None)
+
+    def _enter(self, vehicle_id: int, now_s: float) -> None:
+        if vehicle_id not in self._entered:
+            self._entered.add(vehicle_id)
+            self._events.append(EnteredArea(now_s, vehicle_id))
+
+    def _area_searched(self) -> bool:
+        # The pattern has nothing left and no search point is still waiting to be flown.
+        return self._pattern.exhausted() and not any(
+            w.why == SEARCH for v in self._alive for w in self._plans[v]
+        )
+
+    # --- plans ------------------------------------------------------------------------
+
+    def _plan_end(self, vehicle_id: int) -> tuple[float, float]:
+        plan = self._plans[vehicle_id]
+        if plan:
+            return plan[-1].north_m, plan[-1].east_m
+        # Before any reading, assume the vehicle comes from the area's low corner.
+        area = self._config.area
+        return self._position.get(vehicle_id, (area.north_m[0], area.east_m[0]))
+
+    def _generate(self, vehicle_id: int, now_s: float) -> list[Waypoint]:
+        acceptance_m = self._config.acceptance_radius_m
+        start = self._plan_end(vehicle_id)
+        if self._role[vehicle_id] != SEARCH:
+            return self._pinpoint_points(vehicle_id, start)
+        if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:
+            # Migration: the nearest point of the area, one acceptance radius inside, so
+            # that reaching it means being in the area.
+            self._migration_issued.add(vehicle_id)
+            north_m, east_m = self._config.area.nearest_inside(*start, acceptance_m)
+            return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
+        point = self._pattern.next_point(vehicle_id, *start)
+        if point is not None:
+            return [Waypoint(point[0], point[1], acceptance_m, SEARCH)]
+        if not self._area_searched():
+            return []
+        if not self._exhaustion_reported:
+            self._exhaustion_reported = True
+            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
+        if self._active is None:
+            return []
+        # Nothing left to search: everyone joins the pinpointing.
+        self._assign(now_s, "area exhausted")
+        return self._generate(vehicle_id, now_s)
+
+    def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
+        track = self._active
+        if track is None:
+            raise RuntimeError(f"vehicle {vehicle_id} pinpoints, but no target is in hand")
+        acceptance_m = self._config.acceptance_radius_m
+        if track.good_for_passes():
+            centre = track.centre()
+            range_m = self._config.detection_range_m
+            entry, leave = crossing_pass(
+                centre, track.next_pass_direction_rad(), start, range_m + acceptance_m, range_m
+            )
+            self._pass_basis[vehicle_id] = centre
+            why = f"{track.role} pass"
+            return [
+                Waypoint(entry[0], entry[1], acceptance_m, why),
+                Waypoint(leave[0], leave[1], acceptance_m, why),
+            ]
+        code = mutate(
+            track.best.code,
+            adaptive_mutation_rate(track.best.fitness),
+            self._grid.n_bits,
+            self._rng,
+        )
+        north_m, east_m = self._grid.decode(code)
+        return [Waypoint(north_m, east_m, acceptance_m, track.role)]
+
+
+def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SwarmSearch:
+    """Build the strategy a mission names (``config.strategy``).
+
+    Parameters
+    ----------
+    config : SearchConfig
+        The mission's search parameters.
+    rng : numpy.random.Generator
+        Seeded generator (e.g. ``numpy.random.default_rng(config.seed)``); the strategy
+        draws every random choice from it, so a run is reproducible.
+    """
+    grid = ChromosomeGrid(config.area, config.bits_per_axis)
+    coverage = Coverage(grid, config.scan_radius_m, config.taboo_radius_m)
+    pattern: SearchPattern
+    if config.strategy == "paper":
+        pattern = TabooEvolutionarySearch(
+            grid, TabooList(grid, coverage, config.taboo_radius_m), rng
+        )
+    elif config.strategy == "lawnmower":
+        pattern = LawnmowerSearch(
+            config.area, config.vehicle_ids, config.scan_radius_m, config.acceptance_radius_m
+        )
+    else:
+        pattern = RandomSearch(config.area, coverage, rng)
+    return SwarmSearch(config, grid, coverage, pattern, rng)
