@@ -143,6 +143,10 @@ class UdpEndpoint:
             else:
                 self._sendto(data, dest)
 
+    def sendto(self, data: bytes, addr: Address) -> None:
+        """Send raw bytes (already framed, or deliberately not) to ``addr``."""
+        self._sendto(data, addr)
+
     def wake(self) -> None:
         """Re-read the node's timer (after its services changed from outside)."""
         self.flush()

@@ -1,0 +1,236 @@
+"""Real loopback UDP: our GCS and vehicle nodes, garbage on the wire, and a plain pymavlink peer."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+import time
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+import pytest
+
+from protocol.codec import Codec
+from protocol.commands import AutopilotInfo, CommandClient, CommandResult, CommandServer
+from protocol.dialect_module import mavlink
+from protocol.heartbeat import HeartbeatEmitter, LinkWatchdog, PeerFound
+from protocol.links.udp import UdpEndpoint, parse_host_port
+from protocol.node import Node
+from protocol.params import (
+    PARAM_CAPABILITIES,
+    ParamClient,
+    ParamListDone,
+    ParamServer,
+    ParamSetDone,
+    ParamSetResult,
+    ParamStore,
+)
+
+pytestmark = pytest.mark.integration
+m = mavlink
+LOOPBACK = "127.0.0.1"
+
+
+def run(coro: Awaitable[Any], timeout_s: float = 20.0) -> Any:
+    async def bounded() -> Any:
+        return await asyncio.wait_for(coro, timeout_s)
+
+    return asyncio.run(bounded())
+
+
+async def wait_for(pred: Callable[[], bool], timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        await asyncio.sleep(0.01)
+
+
+def vehicle_node() -> tuple[Node, ParamServer]:
+    store = ParamStore()
+    store.add("ACCEPT_RADIUS_M", 200.0, min_value=10.0, max_value=1000.0)
+    store.add("SCAN_RADIUS_M", 250.0)
+    params = ParamServer(store)
+    info = AutopilotInfo(capabilities=AutopilotInfo().capabilities | PARAM_CAPABILITIES, uid=1)
+    return Node(1, 1, [HeartbeatEmitter(), CommandServer(info), params]), params
+
+
+class EventLog:
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.events: list[Any] = []
+
+    def of(self, kind: type) -> list:
+        self.events.extend(self.node.take_events())
+        return [e for e in self.events if isinstance(e, kind)]
+
+
+def test_parse_host_port() -> None:
+    assert parse_host_port("127.0.0.1:14550") == ("127.0.0.1", 14550)
+    with pytest.raises(ValueError, match="HOST:PORT"):
+        parse_host_port("localhost")
+
+
+def test_gcs_and_vehicle_exchange_heartbeats_commands_and_params() -> None:
+    async def scenario() -> None:
+        vnode, params = vehicle_node()
+        vehicle = await UdpEndpoint.open(vnode, LOOPBACK, 0)
+        commands, param_client = CommandClient(timeout_s=0.3), ParamClient(1, timeout_s=0.3)
+        gnode = Node(
+            255, 190,
+            [HeartbeatEmitter(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID), LinkWatchdog(),
+             commands, param_client],
+        )  # fmt: skip
+        gcs = await UdpEndpoint.open(gnode, LOOPBACK, 0, outputs=[vehicle.local_address])
+        log = EventLog(gnode)
+        try:
+            await wait_for(lambda: any(e.system_id == 1 for e in log.of(PeerFound)))
+            token = commands.send_long(1, 1, m.MAV_CMD_REQUEST_MESSAGE, [148], now_s=gcs.clock())
+            unknown = commands.send_long(1, 1, m.MAV_CMD_DO_FLIGHTTERMINATION, now_s=gcs.clock())
+            param_client.request_list(gcs.clock())
+            gcs.wake()
+            await wait_for(lambda: token in commands.results and unknown in commands.results)
+            assert commands.results[token].result is CommandResult.ACCEPTED
+            assert commands.results[unknown].result is CommandResult.UNSUPPORTED
+            await wait_for(lambda: bool(log.of(ParamListDone)))
+            (listed,) = log.of(ParamListDone)
+            assert listed.complete and listed.params["SCAN_RADIUS_M"] == 250.0
+            param_client.set("ACCEPT_RADIUS_M", 150.0, gcs.clock())
+            gcs.wake()
+            await wait_for(lambda: bool(log.of(ParamSetDone)))
+            assert log.of(ParamSetDone)[0].result is ParamSetResult.ACCEPTED
+            assert params.store["ACCEPT_RADIUS_M"] == 150.0
+            # The vehicle answered the GCS it heard, and the GCS heard only the vehicle.
+            assert vnode.recent_peers() == [gcs.local_address]
+            assert vehicle.counters.bad_datagrams == 0 and gcs.counters.handler_errors == 0
+        finally:
+            await gcs.close()
+            await vehicle.close()
+
+    run(scenario())
+
+
+def test_garbage_datagrams_are_counted_and_dropped_while_the_endpoint_keeps_serving() -> None:
+    async def scenario() -> None:
+        vnode, _ = vehicle_node()
+        vehicle = await UdpEndpoint.open(vnode, LOOPBACK, 0)
+        commands = CommandClient(timeout_s=0.3)
+        gnode = Node(255, 190, [commands])
+        gcs = await UdpEndpoint.open(gnode, LOOPBACK, 0, outputs=[vehicle.local_address])
+        try:
+            good = Codec(255, 190).encode(m.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+            garbage = [b"\x00" * 50, b"\xfd\xff\x00garbage", good[:-3], bytes(range(256))]
+            for data in garbage:
+                gcs.sendto(data, vehicle.local_address)
+            await wait_for(lambda: vehicle.counters.datagrams_received >= len(garbage))
+            assert vehicle.counters.bad_datagrams == len(garbage)
+            assert vnode.counters.received == 0 and vnode.counters.bad >= 4
+            token = commands.send_long(1, 1, m.MAV_CMD_REQUEST_MESSAGE, [148], now_s=gcs.clock())
+            gcs.wake()
+            await wait_for(lambda: token in commands.results)
+            assert commands.results[token].accepted
+        finally:
+            await gcs.close()
+            await vehicle.close()
+        await vehicle.close()  # closing twice is harmless
+
+    run(scenario())
+
+
+def test_simulated_clock_with_a_time_scale_speeds_the_timers_up() -> None:
+    async def scenario() -> None:
+        t0 = time.monotonic()
+
+        def sim_clock() -> float:
+            return (time.monotonic() - t0) * 20.0  # 20x faster than the wall clock
+
+        beats = LinkWatchdog()
+        gcs = await UdpEndpoint.open(Node(255, 190, [beats]), LOOPBACK, 0)
+        vehicle = await UdpEndpoint.open(
+            Node(1, 1, [HeartbeatEmitter()]), LOOPBACK, 0, outputs=[gcs.local_address],
+            clock=sim_clock, time_scale=20.0,
+        )  # fmt: skip
+        counter = Codec(0, 0)
+        seen: list[float] = []
+        original = gcs.node.receive_datagram
+
+        def spy(data: bytes, addr: Any, now_s: float) -> None:
+            seen.extend(now_s for _ in counter.decode_datagram(data))
+            original(data, addr, now_s)
+
+        gcs.node.receive_datagram = spy  # type: ignore[method-assign]
+        try:
+            await asyncio.sleep(0.5)  # 10 simulated seconds: about 10 heartbeats
+        finally:
+            await vehicle.close()
+            await gcs.close()
+        assert 7 <= len(seen) <= 12
+
+    run(scenario())
+
+
+PYMAVLINK_PEER = r"""
+import json, os, sys, time
+os.environ["MAVLINK20"] = "1"          # pymavlink speaks MAVLink 1 unless told
+from pymavlink import mavutil
+port = int(sys.argv[1])
+conn = mavutil.mavlink_connection(
+    f"udpout:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
+)
+ml = mavutil.mavlink
+out = {"mavlink20": conn.mavlink20()}
+deadline = time.time() + 8
+hb = None
+while hb is None and time.time() < deadline:
+    conn.mav.heartbeat_send(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+out["heartbeat"] = None if hb is None else {
+    "type": hb.type, "autopilot": hb.autopilot, "sysid": hb.get_srcSystem(),
+    "v2": hb.get_msgbuf()[0] == 0xFD,
+}
+conn.mav.command_long_send(1, 1, ml.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+got = {}
+while len(got) < 2 and time.time() < deadline:
+    msg = conn.recv_match(type=["AUTOPILOT_VERSION", "COMMAND_ACK"], blocking=True, timeout=0.5)
+    if msg is not None:
+        got[msg.get_type()] = msg
+if "AUTOPILOT_VERSION" in got:
+    out["capabilities"] = got["AUTOPILOT_VERSION"].capabilities
+if "COMMAND_ACK" in got:
+    out["ack"] = [got["COMMAND_ACK"].command, got["COMMAND_ACK"].result]
+print(json.dumps(out))
+"""
+
+
+def test_plain_pymavlink_peer_sees_a_helicopter_and_its_capabilities() -> None:
+    async def scenario() -> dict:
+        vehicle = await UdpEndpoint.open(
+            Node(1, 1, [HeartbeatEmitter(), CommandServer()]), LOOPBACK, 0
+        )
+        try:
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable, "-c", PYMAVLINK_PEER, str(vehicle.local_address[1]),
+                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+            )  # fmt: skip
+            try:
+                stdout, stderr = await asyncio.wait_for(proc.communicate(), 15.0)
+            except TimeoutError:
+                proc.kill()
+                await proc.wait()
+                raise
+            assert proc.returncode == 0, stderr.decode()
+            return json.loads(stdout.decode().strip().splitlines()[-1])
+        finally:
+            await vehicle.close()
+
+    out = run(scenario())
+    assert out["mavlink20"]
+    assert out["heartbeat"] == {
+        "type": m.MAV_TYPE_HELICOPTER, "autopilot": m.MAV_AUTOPILOT_GENERIC, "sysid": 1, "v2": True,
+    }  # fmt: skip
+    assert out["ack"] == [m.MAV_CMD_REQUEST_MESSAGE, m.MAV_RESULT_ACCEPTED]
+    caps = out["capabilities"]
+    assert caps & m.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert caps & m.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert caps & m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
