@@ -24,8 +24,9 @@ def heading_offset_rad(reading: ProximityReading) -> NDArray[np.float64]:
     alert, turn away from the nearer edge; on an exact tie (an obstacle dead
     ahead) turn starboard, as the rules of the air have head-on aircraft do.
     """
-    port = np.nan_to_num(reading.port_range_m, nan=np.inf)
-    starboard = np.nan_to_num(reading.starboard_range_m, nan=np.inf)
-    any_alert = np.isfinite(port) | np.isfinite(starboard)
+    port, starboard = reading.port_range_m, reading.starboard_range_m
+    if not reading.any_alert:
+        return np.zeros(port.shape)
+    any_alert = np.isfinite(np.minimum(port, starboard))
     turn = np.where(starboard < port, -AVOIDANCE_OFFSET_RAD, AVOIDANCE_OFFSET_RAD)
     return np.where(any_alert, turn, 0.0)

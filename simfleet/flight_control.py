@@ -13,7 +13,8 @@ sway v     lat. cyclic theta1c  rolls the aircraft; holding v = 0 banks it
 yaw psi    tail rotor theta0T   yaw moment; the heading loop
 =========  ===================  ==========================================
 
-Loops are indexed in control order (:class:`simfleet.model.C`). Each output is
+Loops are indexed in control order (:class:`simfleet.model.C`: theta0, theta1s,
+theta1c, theta0T). Each output is
 ``direction * clip(kp e + ki integral(e) - kd d(measurement)/dt, +-limit)``: the
 derivative acts on the measurement, not the error, so a step in the reference
 gives no derivative kick; `direction` carries the sign of the control's effect
@@ -29,13 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from simfleet.model import C
-
 # Sign of each control's effect on its loop's error, from the Puma's B matrix:
 # +theta0 climbs (Z_theta0 < 0), +theta1s decelerates (X, M_theta1s), +theta1c
 # rolls right so v grows (L_theta1c > 0), +theta0T yaws left (N_theta0T < 0).
 _DIRECTION = np.array([1.0, -1.0, 1.0, -1.0])
-assert C.THETA0 == 0 and C.THETA1S == 1 and C.THETA1C == 2 and C.THETA0T == 3
 
 
 @dataclass(frozen=True)
@@ -74,15 +72,16 @@ class AutopilotGains:
         return (self.altitude, self.surge, self.sway, self.yaw)
 
 
-#: Tuned on the 81.8 kt Puma at 10 Hz control: the gains place every mode of the
-#: linearised closed loop (plant, integrators, derivative filter) at damping
-#: ratio >= 0.55; the slowest modes are the integrators (time constants 20-40 s).
-#: Limits of +-0.05 rad (2.9 deg) keep the controls in the small-perturbation range.
+#: Tuned on the 81.8 kt Puma at 5 Hz control: the gains place every mode of the
+#: linearised closed loop (plant, integrators, derivative terms) at a damping
+#: ratio of 0.55 or more; the slowest modes are the integrators (time
+#: constants 10-25 s). Limits of +-0.05 rad (2.9 deg) keep the controls in the
+#: small-perturbation range; a 90 deg turn uses at most about 1.3 deg.
 DEFAULT_GAINS = AutopilotGains(
-    altitude=PidGains(kp=0.0058, ki=0.00015, kd=0.0088, limit_rad=0.05),
-    surge=PidGains(kp=0.002, ki=0.0002, kd=0.012, limit_rad=0.05),
-    sway=PidGains(kp=0.0019, ki=0.00026, kd=0.0156, limit_rad=0.05),
-    yaw=PidGains(kp=0.62, ki=0.015, kd=0.53, limit_rad=0.05),
+    altitude=PidGains(kp=0.0037, ki=0.00036, kd=0.0066, limit_rad=0.05),
+    surge=PidGains(kp=0.0029, ki=0.0002, kd=0.010, limit_rad=0.05),
+    sway=PidGains(kp=0.00114, ki=0.00045, kd=0.0143, limit_rad=0.05),
+    yaw=PidGains(kp=0.51, ki=0.019, kd=0.45, limit_rad=0.05),
 )
 
 
@@ -145,5 +144,5 @@ def pid_step(
     out = np.minimum(np.maximum(raw, -gains.limit_rad), gains.limit_rad)
     # Integrate unless saturated and the error would deepen the saturation.
     hold = (out != raw) & (error * raw > 0.0)
-    integral = integral + np.where(hold, 0.0, error * dt_s)
+    integral = integral + (error * dt_s) * ~hold
     return _DIRECTION * out, integral

@@ -9,6 +9,7 @@ element per vehicle; angles are radians, north = 0, clockwise positive.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,22 +99,28 @@ class HeadingFilter:
     time_constant_s: float = 3.0
     rate_limit_radps: float = 0.07
 
+    def per_step(self, dt_s: float) -> tuple[float, float]:
+        """(gain, largest step in rad) of the filter discretised at `dt_s` seconds.
+
+        The lag is discretised exactly for a command held over the step.
+        """
+        return 1.0 - math.exp(-dt_s / self.time_constant_s), self.rate_limit_radps * dt_s
+
 
 def smooth_heading(
     filtered_rad: NDArray[np.float64],
     command_rad: NDArray[np.float64],
-    dt_s: float,
-    time_constant_s: ArrayLike,
-    rate_limit_radps: ArrayLike,
+    gain: ArrayLike,
+    max_step_rad: ArrayLike,
 ) -> NDArray[np.float64]:
     """Advance the smoothed heading command by one control period.
 
-    The lag is discretised exactly for a command held over the period; the
-    error is taken the short way round, so a command across +-180 deg turns
-    the nearer way. `time_constant_s` (s) and `rate_limit_radps` (rad/s) are
-    scalars or one per vehicle (see :class:`HeadingFilter`).
+    `gain` and `max_step_rad` come from :meth:`HeadingFilter.per_step`,
+    scalars or one per vehicle. The error is taken the short way round, so a
+    command across +-180 deg turns the nearer way. Like the model's psi, the
+    result is continuous, not wrapped: compare it with psi through
+    :func:`geometry.angles.wrap_pi`.
     """
-    gain = 1.0 - np.exp(-dt_s / np.asarray(time_constant_s, dtype=np.float64))
-    max_step = np.asarray(rate_limit_radps, dtype=np.float64) * dt_s
-    step = np.minimum(np.maximum(gain * wrap_pi(command_rad - filtered_rad), -max_step), max_step)
-    return wrap_pi(filtered_rad + step)
+    step = np.asarray(gain) * wrap_pi(command_rad - filtered_rad)
+    limit = np.asarray(max_step_rad)
+    return filtered_rad + np.minimum(np.maximum(step, -limit), limit)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import control
 import numpy as np
@@ -36,8 +35,12 @@ PAPER_TRIM_SPEED_MPS = 42.08
 KNOT_MPS = 1852.0 / 3600.0
 
 
-class S(IntEnum):
-    """Index of each state in the 9-state vector (paper order)."""
+class S:
+    """Index of each state in the 9-state vector (paper order).
+
+    Plain ints, not an IntEnum: these index arrays in the inner loop, where an
+    enum's conversion costs as much as the indexing.
+    """
 
     U = 0
     V = 1
@@ -50,7 +53,7 @@ class S(IntEnum):
     PSI = 8
 
 
-class C(IntEnum):
+class C:
     """Index of each control input."""
 
     THETA0 = 0
@@ -91,6 +94,11 @@ class LinearModel:
     trim_theta_rad: float
     trim_u_mps: float
     trim_w_mps: float
+
+    @property
+    def trim_attitude_rad(self) -> NDArray[np.float64]:
+        """Trim (phi, theta, psi) to add to the perturbation attitudes; psi is absolute."""
+        return np.array([self.trim_phi_rad, self.trim_theta_rad, 0.0])
 
 
 def interpolate_table(data: HelisimData, speed_kt: float) -> HelisimTable:
@@ -241,28 +249,20 @@ def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.f
     ndarray, shape (..., 3)
         Ground velocity north, east, down, m/s (still air).
     """
-    u = model.trim_u_mps + x[..., S.U]
-    v = x[..., S.V]
-    w = model.trim_w_mps + x[..., S.W]
-    phi = model.trim_phi_rad + x[..., S.PHI]
-    theta = model.trim_theta_rad + x[..., S.THETA]
-    psi = x[..., S.PSI]
-    sphi, cphi = np.sin(phi), np.cos(phi)
-    sth, cth = np.sin(theta), np.cos(theta)
-    spsi, cpsi = np.sin(psi), np.cos(psi)
-    # Body-axes velocity rotated into the level frame (bank, then pitch) ...
-    horizontal_fwd = cth * u + sth * (sphi * v + cphi * w)
-    horizontal_right = cphi * v - sphi * w
-    down = -sth * u + cth * (sphi * v + cphi * w)
-    # ... then by heading.
-    return np.stack(
-        (
-            cpsi * horizontal_fwd - spsi * horizontal_right,
-            spsi * horizontal_fwd + cpsi * horizontal_right,
-            down,
-        ),
-        axis=-1,
-    )
+    # Each rotation is a complex multiplication, which keeps the number of numpy
+    # calls (the cost for small fleets) low: rot = exp(i [phi, theta, psi]).
+    rot = np.exp(1j * (x[..., S.PHI : S.PSI + 1] + model.trim_attitude_rad))
+    # Bank: (v + i w) e^{i phi} = (lateral in the level frame) + i (vertical before pitch).
+    banked = (x[..., S.V] + 1j * (x[..., S.W] + model.trim_w_mps)) * rot[..., 0]
+    # Pitch: (u + i vertical) e^{-i theta} = forward + i down.
+    pitched = (x[..., S.U] + model.trim_u_mps + 1j * banked.imag) * rot[..., 1].conj()
+    # Heading: (forward + i lateral) e^{i psi} = north + i east.
+    horizontal = (pitched.real + 1j * banked.real) * rot[..., 2]
+    out = np.empty((*x.shape[:-1], 3))
+    out[..., 0] = horizontal.real
+    out[..., 1] = horizontal.imag
+    out[..., 2] = pitched.imag
+    return out
 
 
 @dataclass(frozen=True)

@@ -68,22 +68,28 @@ class ProximityReading:
     Attributes
     ----------
     port_range_m, starboard_range_m : ndarray, shape (n,)
-        Range to the nearest obstacle edge in each sector, metres; NaN when
+        Range to the nearest obstacle edge in each sector, metres; +inf when
         nothing is within range.
     """
 
     port_range_m: NDArray[np.float64]
     starboard_range_m: NDArray[np.float64]
+    any_alert: bool
 
     @property
     def port_alert(self) -> NDArray[np.bool_]:
         """True where the port sector sees an obstacle."""
-        return np.asarray(~np.isnan(self.port_range_m))
+        return np.asarray(np.isfinite(self.port_range_m))
 
     @property
     def starboard_alert(self) -> NDArray[np.bool_]:
         """True where the starboard sector sees an obstacle."""
-        return np.asarray(~np.isnan(self.starboard_range_m))
+        return np.asarray(np.isfinite(self.starboard_range_m))
+
+    @staticmethod
+    def clear(n: int) -> ProximityReading:
+        """Nothing in range for any of `n` vehicles."""
+        return ProximityReading(np.full(n, np.inf), np.full(n, np.inf), any_alert=False)
 
 
 def _sector_range_m(
@@ -142,16 +148,22 @@ def proximity(
     centre_n, centre_e = obstacles.centres_at(time_s)
     d_north = centre_n[None, :] - north_m[:, None]
     d_east = centre_e[None, :] - east_m[:, None]
-    distance = np.hypot(d_north, d_east)
-    bearing = wrap_pi(np.arctan2(d_east, d_north) - psi_rad[:, None])
+    distance = np.sqrt(d_north * d_north + d_east * d_east)
     radius = obstacles.radius_m[None, :]
+    # Obstacles are sparse: mostly nothing is near, and then no sector geometry is needed.
+    if (distance - radius).min() > range_m.max():
+        return ProximityReading.clear(north_m.shape[0])
+    bearing = wrap_pi(np.arctan2(d_east, d_north) - psi_rad[:, None])
     port = _sector_range_m(bearing, distance, radius, -SECTOR_HALF_ANGLE_RAD, 0.0).min(
         axis=1, initial=np.inf
     )
     starboard = _sector_range_m(bearing, distance, radius, 0.0, SECTOR_HALF_ANGLE_RAD).min(
         axis=1, initial=np.inf
     )
+    port = np.where(port <= range_m, port, np.inf)
+    starboard = np.where(starboard <= range_m, starboard, np.inf)
     return ProximityReading(
-        port_range_m=np.where(port <= range_m, port, np.nan),
-        starboard_range_m=np.where(starboard <= range_m, starboard, np.nan),
+        port_range_m=port,
+        starboard_range_m=starboard,
+        any_alert=bool(np.isfinite(np.minimum(port, starboard)).any()),
     )

@@ -15,7 +15,7 @@ turns state into telemetry snapshots. Vehicles are indexed from 0.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +34,11 @@ from simfleet.guidance import (
 from simfleet.model import DiscreteModel, S, ned_velocity_mps, propagate
 from simfleet.sensors import ProximityReading, proximity, scan_fitness
 from simfleet.world import World
+
+#: Control period, seconds (5 Hz): sensing, guidance, avoidance and the PID loops.
+DEFAULT_CONTROL_DT_S = 0.2
+#: Physics steps per control period: the Earth-axes motion is integrated at 50 Hz.
+DEFAULT_PHYSICS_SUBSTEPS = 10
 
 
 @dataclass(frozen=True)
@@ -75,13 +80,13 @@ class PackedConfig:
     proximity_range_m: NDArray[np.float64]
     scan_radius_m: NDArray[np.float64]
     avoidance_enabled: NDArray[np.bool_]
-    filter_time_constant_s: NDArray[np.float64]
-    turn_rate_limit_radps: NDArray[np.float64]
+    filter_gain: NDArray[np.float64]
+    filter_max_step_rad: NDArray[np.float64]
     orbit_radius_m: NDArray[np.float64]
 
 
-def pack_config(configs: Sequence[VehicleConfig]) -> PackedConfig:
-    """Stack per-vehicle configurations for the vector core."""
+def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> PackedConfig:
+    """Stack per-vehicle configurations for the vector core at a control period (s)."""
 
     def column(name: str) -> NDArray[np.float64]:
         return np.array([getattr(c, name) for c in configs], dtype=np.float64)
@@ -91,8 +96,8 @@ def pack_config(configs: Sequence[VehicleConfig]) -> PackedConfig:
         proximity_range_m=column("proximity_range_m"),
         scan_radius_m=column("scan_radius_m"),
         avoidance_enabled=np.array([c.avoidance_enabled for c in configs], dtype=bool),
-        filter_time_constant_s=np.array([c.heading_filter.time_constant_s for c in configs]),
-        turn_rate_limit_radps=np.array([c.heading_filter.rate_limit_radps for c in configs]),
+        filter_gain=np.array([c.heading_filter.per_step(control_dt_s)[0] for c in configs]),
+        filter_max_step_rad=np.array([c.heading_filter.per_step(control_dt_s)[1] for c in configs]),
         orbit_radius_m=column("orbit_radius_m"),
     )
 
@@ -163,7 +168,6 @@ def trimmed_state(
     n = north_m.shape[0]
     x = np.zeros((n, 9))
     x[:, S.PSI] = psi_rad
-    nothing = np.full(n, np.nan)
     return FleetState(
         time_s=0.0,
         x=x,
@@ -173,7 +177,7 @@ def trimmed_state(
         integral=np.zeros((n, 4)),
         heading_command_rad=np.array(psi_rad, dtype=np.float64),
         heading_offset_rad=np.zeros(n),
-        proximity=ProximityReading(port_range_m=nothing, starboard_range_m=nothing.copy()),
+        proximity=ProximityReading.clear(n),
     )
 
 
@@ -193,34 +197,41 @@ def control_update(
     north = state.position_ned_m[:, 0]
     east = state.position_ned_m[:, 1]
     psi = state.x[:, S.PSI]
-    reading = proximity(north, east, psi, world.obstacles, state.time_s, config.proximity_range_m)
-    offset = np.where(config.avoidance_enabled, heading_offset_rad(reading), 0.0)
-    los = los_heading_rad(north, east, steering.north_m, steering.east_m)
-    orbit = orbit_heading_rad(north, east, steering.north_m, steering.east_m, config.orbit_radius_m)
-    command = np.where(steering.orbiting, orbit, los) + offset
+    if world.obstacles.radius_m.size:
+        reading = proximity(
+            north, east, psi, world.obstacles, state.time_s, config.proximity_range_m
+        )
+        offset = heading_offset_rad(reading) * config.avoidance_enabled
+    else:
+        reading, offset = state.proximity, state.heading_offset_rad
+    command = los_heading_rad(north, east, steering.north_m, steering.east_m) + offset
+    if steering.orbiting.any():
+        orbit = orbit_heading_rad(
+            north, east, steering.north_m, steering.east_m, config.orbit_radius_m
+        )
+        command = np.where(steering.orbiting, orbit + offset, command)
     heading = smooth_heading(
-        state.heading_command_rad,
-        command,
-        dm.control_dt_s,
-        config.filter_time_constant_s,
-        config.turn_rate_limit_radps,
+        state.heading_command_rad, command, config.filter_gain, config.filter_max_step_rad
     )
     # Rates for the derivative terms, as the IMU and air data would give them.
     x_dot = state.x @ dm.model.a.T + state.controls @ dm.model.b.T
-    error = np.column_stack(
-        (
-            steering.altitude_m + state.position_ned_m[:, 2],
-            -state.x[:, S.U],
-            -state.x[:, S.V],
-            wrap_pi(heading - psi),
-        )
-    )
-    rate = np.column_stack(
-        (-state.velocity_ned_mps[:, 2], x_dot[:, S.U], x_dot[:, S.V], x_dot[:, S.PSI])
-    )
+    n = psi.shape[0]
+    error = np.empty((n, 4))
+    error[:, 0] = steering.altitude_m + state.position_ned_m[:, 2]
+    error[:, 1] = -state.x[:, S.U]
+    error[:, 2] = -state.x[:, S.V]
+    error[:, 3] = wrap_pi(heading - psi)
+    rate = np.empty((n, 4))
+    rate[:, 0] = -state.velocity_ned_mps[:, 2]
+    rate[:, 1] = x_dot[:, S.U]
+    rate[:, 2] = x_dot[:, S.V]
+    rate[:, 3] = x_dot[:, S.PSI]
     controls, integral = pid_step(config.gains, state.integral, error, rate, dm.control_dt_s)
-    return replace(
-        state,
+    return FleetState(
+        time_s=state.time_s,
+        x=state.x,
+        position_ned_m=state.position_ned_m,
+        velocity_ned_mps=state.velocity_ned_mps,
         controls=controls,
         integral=integral,
         heading_command_rad=heading,
@@ -240,14 +251,17 @@ def advance(
     prop = propagate(dm, state.x, state.controls, state.velocity_ned_mps)
     x = prop.x
     if gust_mps is not None:
-        x = x.copy()
         x[:, S.U : S.W + 1] += gust_mps
-    return replace(
-        state,
+    return FleetState(
         time_s=state.time_s + dm.control_dt_s,
         x=x,
         position_ned_m=state.position_ned_m + prop.displacement_ned_m,
         velocity_ned_mps=prop.velocity_ned_mps,
+        controls=state.controls,
+        integral=state.integral,
+        heading_command_rad=state.heading_command_rad,
+        heading_offset_rad=state.heading_offset_rad,
+        proximity=state.proximity,
     )
 
 
@@ -343,7 +357,7 @@ class FleetSnapshot:
         """One vehicle's row as a :class:`Telemetry`."""
 
         def maybe(value: float) -> float | None:
-            return None if np.isnan(value) else float(value)
+            return float(value) if np.isfinite(value) else None
 
         n, e, d = (float(v) for v in self.position_ned_m[i])
         u, v, w = (float(v) for v in self.body_velocity_mps[i])
@@ -370,8 +384,8 @@ class FleetSnapshot:
             velocity_down_mps=vd,
             fitness=float(self.fitness[i]),
             proximity=ProximityTelemetry(
-                port_alert=not np.isnan(port),
-                starboard_alert=not np.isnan(stbd),
+                port_alert=bool(np.isfinite(port)),
+                starboard_alert=bool(np.isfinite(stbd)),
                 port_range_m=maybe(port),
                 starboard_range_m=maybe(stbd),
                 heading_offset_rad=float(self.heading_offset_rad[i]),
@@ -433,7 +447,7 @@ class Fleet:
         self._configs = [config] * n if isinstance(config, VehicleConfig) else list(config)
         if len(self._configs) != n:
             raise ValueError(f"{len(self._configs)} configs for {n} vehicles")
-        self._packed = pack_config(self._configs)
+        self._packed = pack_config(self._configs, dm.control_dt_s)
         cruise = np.array([s.altitude_m for s in starts], dtype=np.float64)
         self._state = trimmed_state(
             dm,
@@ -478,7 +492,7 @@ class Fleet:
     def set_config(self, vehicle: int, config: VehicleConfig) -> None:
         """Change a vehicle's configuration; takes effect at the next step."""
         self._configs[vehicle] = config
-        self._packed = pack_config(self._configs)
+        self._packed = pack_config(self._configs, self._dm.control_dt_s)
         self._steer_to_current(vehicle)
 
     def route(self, vehicle: int) -> tuple[tuple[Waypoint, ...], int]:
