@@ -524,7 +524,9 @@ class MissionClient(Microservice):
 
     def _send_item(self, op: _Op, seq: int, now_s: float) -> None:
         self._send(op.items[seq].to_message(self.target_system, self.target_component))
-        op.next_seq = seq + 1
+        # A re-request of an older item (perhaps a late duplicate) is served
+        # without moving back: the vehicle may already be further on.
+        op.next_seq = max(op.next_seq, seq + 1)
         self._arm(op, now_s, self.timeout_s)
 
     def _send_request_list(self, op: _Op, now_s: float) -> None:

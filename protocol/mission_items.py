@@ -22,6 +22,9 @@ from typing import Any
 from protocol.dialect_module import MAVLinkMessage, mavlink
 
 _F32 = struct.Struct("<f")
+_F32X5 = struct.Struct("<5f")
+_FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
+_INT_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type")
 
 #: Global frames whose x/y are latitude/longitude, and their ``_INT`` twin.
 GLOBAL_FRAMES_INT: dict[int, int] = {
@@ -72,11 +75,18 @@ class MissionItem:
     mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
 
     def __post_init__(self) -> None:
-        for name in ("param1", "param2", "param3", "param4", "z"):
-            object.__setattr__(self, name, float32(float(getattr(self, name))))
-        for name in ("seq", "frame", "command", "current", "autocontinue", "x", "y"):
-            object.__setattr__(self, name, int(getattr(self, name)))
-        object.__setattr__(self, "mission_type", int(self.mission_type))
+        raw = (self.param1, self.param2, self.param3, self.param4, self.z)
+        try:
+            rounded = _F32X5.unpack(_F32X5.pack(*raw))
+        except OverflowError:
+            rounded = tuple(float32(float(v)) for v in raw)
+        setattr_ = object.__setattr__
+        for name, value in zip(_FLOAT_FIELDS, rounded, strict=True):
+            setattr_(self, name, value)
+        for name in _INT_FIELDS:
+            value = getattr(self, name)
+            if type(value) is not int:
+                setattr_(self, name, int(value))
 
     # -- identity: bit-exact on the float32 fields, so NaN == NaN -------------
     def _key(self) -> tuple[Any, ...]:
