@@ -23,6 +23,8 @@ that fall back to v1 still reach us); we only ever send MAVLink 2.
 
 from __future__ import annotations
 
+import struct
+
 from protocol.dialect_module import MAVLinkMessage, mavlink
 
 _STX_V2 = mavlink.PROTOCOL_MARKER_V2  # 0xFD
@@ -32,6 +34,10 @@ _V1_OVERHEAD = 8  # 6-byte header + 2-byte CRC
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 _IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _UNKNOWN = mavlink.MAVLink_unknown
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, id
+_CRC = struct.Struct("<H")
+_crc16 = mavlink.mcrf4xx  # fastcrc's CRC-16/MCRF4XX, as the generated module uses
+_Header = mavlink.MAVLink_header
 
 
 class Codec:
@@ -42,7 +48,7 @@ class Codec:
     (frames decoded), ``bad_count`` (unusable frames or garbage runs).
     """
 
-    __slots__ = ("_decode", "_mav", "bad_count", "received_count", "sent_count")
+    __slots__ = ("_decode", "_mav", "_msg", "bad_count", "received_count", "sent_count")
 
     def __init__(self, system_id: int, component_id: int) -> None:
         if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
@@ -50,6 +56,7 @@ class Codec:
         self._mav = mavlink.MAVLink(None, system_id, component_id)
         self._mav.robust_parsing = True
         self._decode = self._mav.decode
+        self._msg: MAVLinkMessage | None = None
         self.sent_count = 0
         self.received_count = 0
         self.bad_count = 0
@@ -68,11 +75,49 @@ class Codec:
         return int(self._mav.seq)
 
     def encode(self, msg: MAVLinkMessage) -> bytes:
-        """One MAVLink 2 frame for ``msg``, from this system/component; advances seq."""
+        """One MAVLink 2 frame for ``msg``, from this system/component; advances seq.
+
+        The payload comes from the generated ``msg.pack`` (field order, arrays,
+        strings, CRC_EXTRA all as generated); the framing is done by
+        ``_frame``, a leaner equivalent of pymavlink's ``MAVLink_message._pack``
+        (MAVLink 2, unsigned), hooked in for this one call. The bytes are the
+        same as pymavlink's (a test holds this) and so are the message's
+        header, payload, buffer and CRC afterwards.
+        """
         mav = self._mav
-        frame = msg.pack(mav)
+        if _crc16 is None:  # no fastcrc: pymavlink's own framing
+            frame = msg.pack(mav)
+        else:
+            self._msg = msg
+            msg._pack = self._frame
+            try:
+                frame = msg.pack(mav)
+            finally:
+                del msg._pack
+                self._msg = None
         mav.seq = (mav.seq + 1) & 0xFF
         self.sent_count += 1
+        return frame
+
+    def _frame(
+        self, mav: mavlink.MAVLink, crc_extra: int, payload: bytes, force_mavlink1: bool = False
+    ) -> bytes:
+        msg = self._msg
+        assert msg is not None and _crc16 is not None
+        # MAVLink 2 drops trailing zero bytes of the payload, keeping at least one.
+        payload = payload.rstrip(b"\x00") or payload[:1]
+        msg_id = msg._header.msgId
+        seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
+        header = _HEADER_V2.pack(
+            _STX_V2, len(payload), 0, 0, seq, sysid, compid, msg_id & 0xFFFF, msg_id >> 16
+        )
+        body = header + payload
+        crc = _crc16(body[1:] + bytes((crc_extra,)), 0xFFFF)
+        frame = body + _CRC.pack(crc)
+        msg._header = _Header(msg_id, 0, 0, len(payload), seq, sysid, compid)
+        msg._payload = payload
+        msg._msgbuf = bytearray(frame)
+        msg._crc = crc
         return frame
 
     def decode_datagram(self, data: bytes) -> list[MAVLinkMessage]:

@@ -178,9 +178,11 @@ class Node:
         encode = self.codec.encode
         route = self._route
         for service in self.services:
-            if not service._outbox:
+            queued = service._outbox
+            if not queued:
                 continue
-            for msg in service.take_messages():
+            service._outbox = []
+            for msg in queued:
                 dest: Address | None = None
                 if route and _target_fields(type(msg))[0]:
                     tsys = msg.target_system
@@ -188,8 +190,9 @@ class Node:
                         dest = self._route_to(tsys)
                 out.append((encode(msg), dest))
         n = len(out)
-        self.counters.sent += n
-        self.counters.datagrams_sent += n
+        if n:
+            self.counters.sent += n
+            self.counters.datagrams_sent += n
         return out
 
     def take_events(self) -> list[Any]:

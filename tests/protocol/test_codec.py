@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -137,3 +138,40 @@ def test_mutated_valid_frames_never_raise(
     rx = Codec(255, 190)
     msgs = rx.decode_datagram(data + data)
     assert len(msgs) <= 2
+
+
+def _example(cls: type, rng: random.Random) -> mavlink.MAVLink_message:
+    """An instance of any generated message class, with varied field values."""
+    args: list[object] = []
+    for i, name in enumerate(cls.fieldnames):  # type: ignore[attr-defined]
+        ftype = cls.fieldtypes[i]  # type: ignore[attr-defined]
+        alen = cls.array_lengths[cls.ordered_fieldnames.index(name)]  # type: ignore[attr-defined]
+
+        def one(ftype: str = ftype) -> float | int:
+            if ftype in ("float", "double"):
+                return rng.choice([0.0, 1.5, -2.25, 1e9])
+            return rng.choice([0, 1, 200]) if ftype.startswith("uint") else rng.choice([0, -1, 100])
+
+        if ftype == "char":
+            args.append(bytes(rng.choice(b"ABC") for _ in range(rng.randint(0, alen or 1))))
+        elif alen:
+            args.append([one() for _ in range(alen)])
+        else:
+            args.append(one())
+    return cls(*args)
+
+
+def test_encode_is_byte_identical_to_pymavlink_for_every_dialect_message() -> None:
+    rng = random.Random(1)
+    for cls in mavlink.mavlink_map.values():
+        for k in range(4):
+            msg = _example(cls, rng)
+            mav = mavlink.MAVLink(None, 3, 1)
+            mav.seq = 70 * k
+            expected = msg.pack(mav)
+            codec = Codec(3, 1)
+            codec._mav.seq = 70 * k
+            assert codec.encode(msg) == expected, cls.msgname
+            assert msg.get_seq() == 70 * k and msg.get_srcSystem() == 3
+            assert bytes(msg.get_msgbuf()) == expected
+    assert len(mavlink.mavlink_map) > 200
