@@ -1,16 +1,18 @@
 """Which plan each vehicle should hold, and when to upload it (pure).
 
-The vehicle always holds a short mission of ``lookahead`` waypoints, so it
-never waits idle while the GCS thinks: when it reaches item ``k``, the GCS
-uploads what is left after ``k`` topped up with fresh points from the
+The vehicle always holds a short mission of a few waypoints (the look-ahead),
+so it never waits idle while the GCS thinks: when it reaches item ``k``, the
+GCS uploads what is left after ``k`` topped up with fresh points from the
 strategy, and the vehicle turns to the new item 0, which is the point it
-was already flying to. A role change replaces the plan outright.
+was already flying to. A role change replaces the plan outright. Points are
+compared by identity: the strategy hands out each waypoint object once.
 
 Uploads are serialised per vehicle: while one is in flight a newer plan
 waits, and only the newest waiting plan is sent. A failed upload is retried
-after ``retry_after_s``; failures are reported, never fatal. Reached events
-that arrive while an upload is in flight refer to the old plan and are
-applied to it, so no point is skipped or flown twice.
+after ``retry_after_s``; failures are reported, never fatal. Item numbers in
+reached events index the mission the vehicle acknowledged last, so events
+that arrive while an upload is in flight still name the right point, and a
+point reached is never sent again.
 """
 
 from __future__ import annotations
@@ -61,16 +63,11 @@ class Dispatcher:
 
     Parameters
     ----------
-    lookahead : int
-        Waypoints each vehicle holds at a time (>= 2 so it never idles).
     retry_after_s : float
         Delay before re-sending a plan whose upload failed, seconds.
     """
 
-    def __init__(self, lookahead: int = 2, retry_after_s: float = 1.0) -> None:
-        if lookahead < 1:
-            raise ValueError(f"lookahead must be >= 1, got {lookahead}")
-        self.lookahead = lookahead
+    def __init__(self, retry_after_s: float = 1.0) -> None:
         self.retry_after_s = retry_after_s
         self._vehicles: dict[int, _Vehicle] = {}
 
@@ -79,9 +76,13 @@ class Dispatcher:
         vehicle = self._vehicle(system_id)
         return vehicle.strip_passed(vehicle.mission)
 
-    def shortfall(self, system_id: int) -> int:
-        """How many fresh points the vehicle's newest plan lacks to fill the look-ahead."""
-        return max(0, self.lookahead - len(self._newest(system_id)))
+    def newest(self, system_id: int) -> tuple[WaypointLike, ...]:
+        """The newest plan for the vehicle: waiting, else in flight, else held."""
+        vehicle = self._vehicle(system_id)
+        for plan in (vehicle.waiting, vehicle.in_flight):
+            if plan is not None:
+                return vehicle.strip_passed(plan)
+        return vehicle.strip_passed(vehicle.mission)
 
     def waypoints_sent(self, system_id: int) -> int:
         """Distinct waypoints delivered to the vehicle so far."""
@@ -91,25 +92,21 @@ class Dispatcher:
         return self._vehicle(system_id).failures
 
     # -- what the GCS wants -------------------------------------------------------
-    def replace(self, system_id: int, waypoints: tuple[WaypointLike, ...]) -> None:
-        """Make ``waypoints`` the vehicle's next plan (a role change, a first plan)."""
-        self._vehicle(system_id).waiting = waypoints
+    def want(self, system_id: int, plan: tuple[WaypointLike, ...]) -> None:
+        """Make ``plan`` the vehicle's next mission, unless it holds or awaits it already."""
+        vehicle = self._vehicle(system_id)
+        plan = vehicle.strip_passed(plan)
+        if not _same(plan, self.newest(system_id)):
+            vehicle.waiting = plan
 
-    def extend(self, system_id: int, fresh: tuple[WaypointLike, ...]) -> None:
-        """Top the newest plan up with ``fresh`` points."""
-        if fresh:
-            self._vehicle(system_id).waiting = self._newest(system_id) + fresh
-
-    def reached(self, system_id: int, seq: int) -> None:
-        """The vehicle reports item ``seq`` of the plan it holds reached."""
+    def reached(self, system_id: int, seq: int) -> WaypointLike | None:
+        """The vehicle reports item ``seq`` of the mission it holds reached: which point."""
         vehicle = self._vehicle(system_id)
         if not 0 <= seq < len(vehicle.mission):
-            return
+            return None
         point = vehicle.mission[seq]
         vehicle.passed[id(point)] = point
-        if vehicle.in_flight is None and vehicle.waiting is None:
-            # Re-send what is left, so the vehicle's item 0 is always its next point.
-            vehicle.waiting = vehicle.strip_passed(vehicle.mission)
+        return point
 
     # -- the mission client's side ----------------------------------------------
     def take_uploads(self, now_s: float) -> list[Upload]:
@@ -137,7 +134,7 @@ class Dispatcher:
             vehicle.sent.update((id(w), w) for w in sent)
             vehicle.mission = sent
             if len(vehicle.strip_passed(sent)) != len(sent) and vehicle.waiting is None:
-                # The vehicle reached points of its old plan during the transfer; its new
+                # The vehicle reached points of its old plan during the transfer: its new
                 # item 0 is already behind it.
                 vehicle.waiting = vehicle.strip_passed(sent)
         else:
@@ -146,12 +143,9 @@ class Dispatcher:
             if vehicle.waiting is None:
                 vehicle.waiting = sent
 
-    def _newest(self, system_id: int) -> tuple[WaypointLike, ...]:
-        vehicle = self._vehicle(system_id)
-        for plan in (vehicle.waiting, vehicle.in_flight):
-            if plan is not None:
-                return vehicle.strip_passed(plan)
-        return vehicle.strip_passed(vehicle.mission)
-
     def _vehicle(self, system_id: int) -> _Vehicle:
         return self._vehicles.setdefault(system_id, _Vehicle())
+
+
+def _same(a: tuple[WaypointLike, ...], b: tuple[WaypointLike, ...]) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))

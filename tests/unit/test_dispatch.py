@@ -1,4 +1,4 @@
-"""The dispatcher keeps a look-ahead on every vehicle and never loses a plan."""
+"""The dispatcher keeps each vehicle's newest plan uploaded and never loses one."""
 
 from __future__ import annotations
 
@@ -15,64 +15,74 @@ class Point:
 
 
 def test_first_plan_is_uploaded_once_and_held_after_the_ack() -> None:
-    d = Dispatcher(lookahead=2)
+    d = Dispatcher()
     a, b = Point(1), Point(2)
-    d.replace(1, (a, b))
+    d.want(1, (a, b))
     (upload,) = d.take_uploads(0.0)
     assert upload.waypoints == (a, b)
-    assert d.take_uploads(0.1) == []  # one upload in flight per vehicle
+    d.want(1, (a, b))  # the same plan again is not a new upload
+    assert d.take_uploads(0.1) == []
     d.upload_done(1, ok=True, now_s=0.2)
     assert d.held(1) == (a, b)
     assert d.waypoints_sent(1) == 2
-    assert d.shortfall(1) == 0
 
 
-def test_reaching_an_item_resends_the_rest_topped_up_to_the_lookahead() -> None:
-    d = Dispatcher(lookahead=2)
+def test_one_upload_in_flight_per_vehicle_and_the_newest_waiting_plan_wins() -> None:
+    d = Dispatcher()
     a, b, c = Point(1), Point(2), Point(3)
-    d.replace(1, (a, b))
+    d.want(1, (a,))
+    d.take_uploads(0.0)
+    d.want(1, (b,))
+    d.want(1, (c,))
+    assert d.take_uploads(0.1) == []
+    d.upload_done(1, ok=True, now_s=0.2)
+    (upload,) = d.take_uploads(0.3)
+    assert upload.waypoints == (c,)
+
+
+def test_reached_items_name_the_point_and_are_never_sent_again() -> None:
+    d = Dispatcher()
+    a, b, c = Point(1), Point(2), Point(3)
+    d.want(1, (a, b))
     d.take_uploads(0.0)
     d.upload_done(1, ok=True, now_s=0.0)
-    d.reached(1, 0)
-    assert d.shortfall(1) == 1
-    d.extend(1, (c,))
+    assert d.reached(1, 0) is a
+    assert d.held(1) == (b,)
+    d.want(1, (a, b, c))  # a strategy that has not noticed yet
     (upload,) = d.take_uploads(1.0)
     assert upload.waypoints == (b, c)
+    assert d.reached(1, 7) is None
 
 
-def test_items_reached_during_a_transfer_are_not_flown_again() -> None:
-    d = Dispatcher(lookahead=2)
+def test_items_reached_during_a_transfer_are_dropped_from_the_new_mission() -> None:
+    d = Dispatcher()
     a, b, c = Point(1), Point(2), Point(3)
-    d.replace(1, (a, b))
+    d.want(1, (a, b))
     d.take_uploads(0.0)
     d.upload_done(1, ok=True, now_s=0.0)
-    d.replace(1, (b, c))  # e.g. a top-up sent before the vehicle got to b
+    d.want(1, (b, c))
     d.take_uploads(0.0)
-    d.reached(1, 1)  # item 1 of the *old* mission: b
+    assert d.reached(1, 1) is b  # item 1 of the mission the vehicle still holds
     d.upload_done(1, ok=True, now_s=1.0)
     assert d.held(1) == (c,)
     (upload,) = d.take_uploads(1.0)
     assert upload.waypoints == (c,)
 
 
-def test_failed_upload_is_retried_after_the_delay_and_newer_plans_win() -> None:
-    d = Dispatcher(lookahead=2, retry_after_s=1.0)
-    a, b, c = Point(1), Point(2), Point(3)
-    d.replace(1, (a, b))
+def test_failed_upload_is_retried_after_the_delay() -> None:
+    d = Dispatcher(retry_after_s=1.0)
+    a, b = Point(1), Point(2)
+    d.want(1, (a, b))
     d.take_uploads(0.0)
     d.upload_done(1, ok=False, now_s=0.5)
     assert d.failures(1) == 1
     assert d.take_uploads(1.0) == []
     (retry,) = d.take_uploads(1.5)
     assert retry.waypoints == (a, b)
-    d.replace(1, (c,))
-    d.upload_done(1, ok=False, now_s=2.0)
-    (newest,) = d.take_uploads(3.0)
-    assert newest.waypoints == (c,)
 
 
 def test_vehicles_are_independent() -> None:
     d = Dispatcher()
-    d.replace(1, (Point(1),))
-    d.replace(2, (Point(2),))
+    d.want(1, (Point(1),))
+    d.want(2, (Point(2),))
     assert sorted(u.system_id for u in d.take_uploads(0.0)) == [1, 2]
