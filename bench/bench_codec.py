@@ -62,9 +62,22 @@ def messages() -> list[MAVLinkMessage]:
             123456, 558721000, -42882000, 1228650, 1228650, 4208, -12, 0, 9000
         ),
         m.MAVLink_mission_item_int_message(
-            1, 1, 7, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_NAV_WAYPOINT, 0, 1,
-            0.0, 200.0, 0.0, math.nan, 558721000, -42882000, 1228.65, 0,
-        ),  # fmt: skip
+            1,
+            1,
+            7,
+            m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            m.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0.0,
+            200.0,
+            0.0,
+            math.nan,
+            558721000,
+            -42882000,
+            1228.65,
+            0,
+        ),
         m.MAVLink_primary_sensor_message(123456, 558721000, -42882000, 1520.5, 980.25, 0.31, 250.0),
         m.MAVLink_proximity_state_message(123456, 1, 0, 120.0, math.nan, 300.0, -90.0),
     ]
@@ -126,12 +139,15 @@ def bench(n: int, repeat: int) -> list[tuple[str, float, float, float, float]]:
                 push(msg)
                 drain()
 
-        def project_decode(k: int, frame: bytes = frame, node: Node = node) -> None:
+        def project_decode(
+            k: int, frame: bytes = frame, node: Node = node, addr: tuple[str, int] = addr
+        ) -> None:
             receive = node.receive_datagram
             for i in range(k):
                 receive(frame, addr, i * 1e-3)
 
-        be, pe, bd, pd = rates([bare_encode, project_encode, bare_decode, project_decode], n, repeat)
+        contenders = [bare_encode, project_encode, bare_decode, project_decode]
+        be, pe, bd, pd = rates(contenders, n, repeat)
         assert sink.count == n * repeat, "every decoded message reached the services"
         rows.append((msg.get_type(), be, pe, bd, pd))
     return rows
