@@ -314,6 +314,7 @@ class Telemetry:
     fitness : float
         Primary-sensor fitness, 0..1.
     proximity : ProximityTelemetry
+        As read at the last control update (at most one control period old).
     current_index : int or None
         Route item being flown; None while orbiting.
     """
@@ -341,7 +342,11 @@ class Telemetry:
 
 @dataclass(frozen=True)
 class FleetSnapshot:
-    """The whole fleet at one instant, arrays with one element per vehicle (cheap to record)."""
+    """The whole fleet at one instant, arrays with one row per vehicle (cheap to record).
+
+    Fields are as in :class:`Telemetry`; `attitude_rad` is (phi, theta, psi) with psi
+    wrapped to [-pi, pi).
+    """
 
     time_s: float
     position_ned_m: NDArray[np.float64]
@@ -583,9 +588,8 @@ class Fleet:
         model = self._dm.model
         x = st.x
         body = x[:, S.U : S.W + 1] + np.array([model.trim_u_mps, 0.0, model.trim_w_mps])
-        attitude = x[:, S.PHI : S.PSI + 1] + np.array(
-            [model.trim_phi_rad, model.trim_theta_rad, 0.0]
-        )
+        attitude = x[:, S.PHI : S.PSI + 1] + model.trim_attitude_rad
+        attitude[:, 2] = wrap_pi(attitude[:, 2])
         return FleetSnapshot(
             time_s=st.time_s,
             position_ned_m=st.position_ned_m,

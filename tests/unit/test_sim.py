@@ -1,0 +1,195 @@
+"""The fleet simulation: against a continuous-time integration, routes, events, telemetry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from simfleet.guidance import Waypoint
+from simfleet.model import S, discretise, ned_velocity_mps, puma_model
+from simfleet.puma_data import load_puma_tables
+from simfleet.sim import (
+    DEFAULT_CONTROL_DT_S,
+    DEFAULT_PHYSICS_SUBSTEPS,
+    Fleet,
+    FleetState,
+    StartPose,
+    Steering,
+    VehicleConfig,
+    advance,
+    control_update,
+    pack_config,
+    trimmed_state,
+)
+from simfleet.world import Obstacles, Targets, World
+
+ALT_M = 1228.65
+
+
+@pytest.fixture(scope="module")
+def dm():
+    return discretise(
+        puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS
+    )
+
+
+def test_discrete_closed_loop_stays_within_1_m_of_a_continuous_time_integration(dm) -> None:
+    """60 s with a 90-degree turn: the simulator's ZOH + substep integration against
+    solve_ivp on the continuous equations (x' = A x + B c and the Euler
+    transformation) flown by the same sampled controller, each loop closed on
+    its own trajectory."""
+    model = dm.model
+    cfg = pack_config([VehicleConfig()], dm.control_dt_s)
+    world = World()
+    steering = Steering(np.array([0.0]), np.array([1e6]), np.array([ALT_M]), np.array([False]))
+    start = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
+
+    def rhs(_t: float, y: np.ndarray, c: np.ndarray) -> np.ndarray:
+        x = y[:9]
+        return np.concatenate((model.a @ x + model.b @ c, ned_velocity_mps(model, x)))
+
+    discrete: FleetState = start
+    continuous: FleetState = start
+    worst_m = 0.0
+    for _ in range(round(60.0 / dm.control_dt_s)):
+        discrete = advance(dm, control_update(dm, cfg, world, discrete, steering))
+        commanded = control_update(dm, cfg, world, continuous, steering)
+        y0 = np.concatenate((commanded.x[0], commanded.position_ned_m[0]))
+        sol = solve_ivp(
+            rhs, (0.0, dm.control_dt_s), y0, args=(commanded.controls[0],), rtol=1e-10, atol=1e-10
+        )
+        y = sol.y[:, -1]
+        x = y[None, :9]
+        continuous = FleetState(
+            time_s=commanded.time_s + dm.control_dt_s,
+            x=x,
+            position_ned_m=y[None, 9:],
+            velocity_ned_mps=ned_velocity_mps(model, x),
+            controls=commanded.controls,
+            integral=commanded.integral,
+            heading_command_rad=commanded.heading_command_rad,
+            heading_offset_rad=commanded.heading_offset_rad,
+            proximity=commanded.proximity,
+        )
+        gap = np.linalg.norm(discrete.position_ned_m - continuous.position_ned_m)
+        worst_m = max(worst_m, float(gap))
+    assert math.degrees(continuous.x[0, S.PSI]) == pytest.approx(90.0, abs=3.0)  # turned
+    assert worst_m < 1.0
+
+
+def make_fleet(dm, n: int = 2, world: World | None = None, gust_mps: float = 0.0, seed: int = 1):
+    starts = [StartPose(0.0, 300.0 * i, ALT_M, 0.0) for i in range(n)]
+    return Fleet(
+        dm, world or World(), starts, VehicleConfig(), np.random.default_rng(seed), gust_mps
+    )
+
+
+def run(fleet: Fleet, seconds: float):
+    events = []
+    for _ in range(round(seconds / fleet.control_dt_s)):
+        events += fleet.step()
+    return events
+
+
+def test_waypoint_events_in_order_then_orbit_the_last_waypoint(dm) -> None:
+    fleet = make_fleet(dm, n=1)
+    fleet.set_route(0, [Waypoint(1000.0, 0.0), Waypoint(1000.0, 1500.0)])
+    events = run(fleet, 200.0)
+    assert [(e.vehicle, e.index) for e in events] == [(0, 0), (0, 1)]
+    assert events[0].time_s < events[1].time_s
+    assert fleet.telemetry(0).current_index is None  # route finished: orbiting
+    # Orbiting the last waypoint at the orbit radius, still at trim speed (no hover).
+    distances, speeds = [], []
+    for _ in range(round(300.0 / fleet.control_dt_s)):
+        fleet.step()
+        t = fleet.telemetry(0)
+        distances.append(math.hypot(t.north_m - 1000.0, t.east_m - 1500.0))
+        speeds.append(math.hypot(t.velocity_north_mps, t.velocity_east_mps))
+    late = slice(len(distances) // 2, None)
+    assert np.mean(distances[late]) == pytest.approx(VehicleConfig().orbit_radius_m, rel=0.1)
+    assert np.min(speeds) > 41.0
+
+
+def test_replacing_the_route_turns_to_the_new_current_item(dm) -> None:
+    fleet = make_fleet(dm, n=1)
+    fleet.set_route(0, [Waypoint(5000.0, 0.0)])
+    run(fleet, 10.0)
+    fleet.set_route(0, [Waypoint(9e9, 9e9), Waypoint(-3000.0, 0.0)], current=1)
+    assert fleet.route(0)[1] == 1
+    run(fleet, 90.0)
+    t = fleet.telemetry(0)
+    assert t.north_m < -1000.0  # turned round and flew south toward item 1
+    bearing = math.atan2(0.0 - t.east_m, -3000.0 - t.north_m)
+    assert abs(math.degrees(math.remainder(t.psi_rad - bearing, 2 * math.pi))) < 5.0
+    assert -math.pi <= t.psi_rad < math.pi
+    with pytest.raises(IndexError):
+        fleet.set_route(0, [Waypoint(0.0, 0.0)], current=2)
+
+
+def test_no_route_orbits_where_it_is(dm) -> None:
+    fleet = make_fleet(dm, n=1)
+    run(fleet, 300.0)
+    t = fleet.telemetry(0)
+    assert math.hypot(t.north_m, t.east_m) < 1.5 * VehicleConfig().orbit_radius_m
+
+
+def test_per_item_acceptance_radius_and_altitude(dm) -> None:
+    fleet = make_fleet(dm, n=1)
+    fleet.set_route(0, [Waypoint(2000.0, 0.0, altitude_m=ALT_M + 50.0, acceptance_radius_m=20.0)])
+    events = run(fleet, 60.0)
+    assert events and events[0].index == 0
+    assert -fleet.state.position_ned_m[0, 2] > ALT_M + 20.0  # climbing to the item's altitude
+    north = fleet.state.position_ned_m[0, 0]
+    assert north > 1980.0  # reached only inside 20 m, not the default 200 m
+
+
+def test_same_seed_same_flight_other_seed_other_flight_with_turbulence(dm) -> None:
+    flights = []
+    for seed in (7, 7, 8):
+        fleet = make_fleet(dm, gust_mps=0.05, seed=seed)
+        for v in range(2):
+            fleet.set_route(v, [Waypoint(3000.0, 1000.0 * v)])
+        run(fleet, 30.0)
+        flights.append(fleet.state.position_ned_m.copy())
+    np.testing.assert_array_equal(flights[0], flights[1])
+    assert not np.array_equal(flights[0], flights[2])
+
+
+def test_telemetry_snapshot_holds_what_a_mavlink_node_needs(dm) -> None:
+    world = World(
+        targets=Targets(np.array([2000.0]), np.array([0.0]), np.array([250.0])),
+        obstacles=Obstacles(
+            np.array([350.0]), np.array([0.0]), np.array([30.0]), np.zeros(1), np.zeros(1)
+        ),
+    )
+    fleet = make_fleet(dm, n=2, world=world)
+    fleet.set_route(0, [Waypoint(3000.0, 0.0)])
+    run(fleet, 1.0)
+    t = fleet.telemetry(0)
+    assert t.time_s == pytest.approx(1.0)
+    assert t.u_mps == pytest.approx(42.08, abs=0.5)
+    assert t.down_m == pytest.approx(-ALT_M, abs=1.0)
+    # Obstacle dead ahead: both sectors see it. The reading is the one taken at the
+    # last control update, 0.8 s in: edge at 350 - 0.8 * 42.08 - 30 = 286.3 m.
+    assert t.proximity.port_alert and t.proximity.starboard_alert
+    assert t.proximity.starboard_range_m == pytest.approx(286.3, abs=0.5)
+    assert t.proximity.heading_offset_rad == pytest.approx(math.pi / 2)
+    assert t.current_index == 0
+    far = fleet.telemetry(1)  # 300 m east, heading north: nothing in its sectors
+    assert far.proximity.port_range_m is None and not far.proximity.starboard_alert
+    fleet.set_route(1, [Waypoint(5000.0, 300.0)])
+    run(fleet, 46.5)  # vehicle 1 now about 300 m abeam of the target's centre
+    t1 = fleet.telemetry(1)
+    assert t1.north_m == pytest.approx(2000.0, abs=50.0)
+    assert 0.0 < t1.fitness < 0.5
+
+
+def test_config_changes_at_run_time(dm) -> None:
+    fleet = make_fleet(dm, n=2)
+    off = VehicleConfig(avoidance_enabled=False, proximity_range_m=100.0)
+    fleet.set_config(1, off)
+    assert fleet.config(1) == off
+    assert fleet.config(0) == VehicleConfig()
