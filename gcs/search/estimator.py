@@ -85,8 +85,17 @@ def fit_centre(
         d = np.hypot(pn - c[0], pe - c[1])
         return fitness(d, scan_radius_m, target_radius_m) - f
 
+    def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        dn, de = c[0] - pn, c[1] - pe
+        d = np.maximum(np.hypot(dn, de), 1e-9)
+        slope = fitness_slope_per_m(d, scan_radius_m, target_radius_m)
+        return np.column_stack([slope * dn / d, slope * de / d])
+
     best = min(
-        (least_squares(residuals, np.asarray(s, dtype=np.float64), x_scale=100.0) for s in starts),
+        (
+            least_squares(residuals, np.asarray(s, dtype=np.float64), jac=jacobian, x_scale=100.0)
+            for s in starts
+        ),
         key=lambda r: float(r.cost),
     )
     residual = np.asarray(best.fun)
@@ -99,8 +108,50 @@ def fit_centre(
         north_m=float(best.x[0]),
         east_m=float(best.x[1]),
         sigma_m=_worst_sigma_m(np.asarray(best.jac), variance),
-        rms_residual=math.sqrt(float(np.mean(residual[informative] ** 2))),
+        rms_residual=math.sqrt(float(np.mean(residual[informative] ** 2)))
+        if informative.any()
+        else 0.0,
     )
+
+
+def fitness_slope_per_m(
+    distance_m: NDArray[np.float64], scan_radius_m: float, target_radius_m: float
+) -> NDArray[np.float64]:
+    """Derivative of ``geometry.circles.fitness`` with respect to the distance, per metre.
+
+    Moving the circles apart by dd changes the lens area by minus its chord length times
+    dd, so the slope is ``-chord / (pi * target_radius**2)`` where the circles cross and
+    0 where one holds the other or they are apart.
+    """
+    d = np.asarray(distance_m, dtype=np.float64)
+    ra, rb = scan_radius_m, target_radius_m
+    k = (-d + ra + rb) * (d + ra - rb) * (d - ra + rb) * (d + ra + rb)
+    crossing = (d > abs(ra - rb)) & (d < ra + rb)
+    chord_m = np.where(crossing, np.sqrt(np.maximum(k, 0.0)) / np.maximum(d, 1e-9), 0.0)
+    return np.asarray(-chord_m / (np.pi * rb * rb))
+
+
+def distance_for_fitness_m(
+    fitness_value: float, scan_radius_m: float, target_radius_m: float
+) -> float:
+    """The distance between the centres at which the sensor reads a fitness, metres.
+
+    The inverse of ``geometry.circles.fitness`` on its decreasing stretch: 0 for the
+    fitness at coincident centres (1 for equal radii) or more, the detection range
+    (scan plus target radius) for 0 or less. Found by bisection to a millimetre.
+    """
+    low_m, high_m = 0.0, scan_radius_m + target_radius_m
+    if fitness_value <= 0.0:
+        return high_m
+    if fitness_value >= float(fitness(0.0, scan_radius_m, target_radius_m)):
+        return low_m
+    while high_m - low_m > 1e-3:
+        mid_m = 0.5 * (low_m + high_m)
+        if float(fitness(mid_m, scan_radius_m, target_radius_m)) > fitness_value:
+            low_m = mid_m
+        else:
+            high_m = mid_m
+    return 0.5 * (low_m + high_m)
 
 
 def _worst_sigma_m(jacobian: NDArray[np.float64], variance: float) -> float:

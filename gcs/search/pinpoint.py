@@ -19,7 +19,13 @@ import numpy as np
 
 from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid
 from gcs.search.config import SearchConfig
-from gcs.search.estimator import CentreFit, fit_centre, max_bearing_gap_rad, principal_mirror
+from gcs.search.estimator import (
+    CentreFit,
+    distance_for_fitness_m,
+    fit_centre,
+    max_bearing_gap_rad,
+    principal_mirror,
+)
 from gcs.search.records import BestGuessUpdate, EstimateUpdate, TargetEstimate
 
 # Successive pass directions step by the golden fraction of a half turn: any run of
@@ -29,6 +35,10 @@ _PASS_STEP_RAD = math.pi * (math.sqrt(5.0) - 1.0) / 2.0
 # Readings taken 8 m apart carry much the same information: a fit uses at most this many,
 # evenly spread over the target's record, which bounds its cost during long pinpointing.
 _MAX_FIT_READINGS = 400
+
+# Allowance for sensor noise and for readings stamped with the vehicle's position a
+# little off where the sensor looked, metres.
+_REACH_MARGIN_M = 100.0
 
 
 def adaptive_mutation_rate(fitness: float) -> float:
@@ -147,6 +157,10 @@ class TargetTrack:
         self._last_fit_s = -math.inf
         self._fresh = True
         self._passes = 0
+        self._bearing_gap_rad = 2.0 * math.pi
+        self._ambiguity_m = 0.0
+        self._reach_m = 0.0
+        self._update_reach()
 
     @property
     def role(self) -> str:
@@ -160,22 +174,46 @@ class TargetTrack:
         return self.fit.north_m, self.fit.east_m
 
     def sigma_m(self) -> float:
-        """1-sigma error of :meth:`centre`, metres; the detection range before any fit."""
-        if self.fit is None or not math.isfinite(self.fit.sigma_m):
-            return self._config.detection_range_m
-        return self.fit.sigma_m
+        """Uncertainty of :meth:`centre`, metres.
 
-    def window_m(self) -> float:
-        """Readings closer than this to the centre estimate belong to this target, metres.
-
-        A positive reading puts the centre within the detection range R of the reading;
-        the estimate is off by about its sigma, so the window is R plus three sigma,
-        at least 100 m (model error: readings are taken where the vehicle was, a little
-        off where the sensor looked) and at most R (a fresh target's position is only
-        known to within R).
+        The detection range before any fit; then the fit's 1-sigma error, or, while the
+        positive readings all lie on one side of the estimate (bearing gap of pi or more,
+        as along a single straight pass), at least the distance to its mirror image across
+        them, the other centre that fits them about as well.
         """
-        r = self._config.detection_range_m
-        return r + min(max(3.0 * self.sigma_m(), 100.0), r)
+        if self.fit is None:
+            return self._config.detection_range_m
+        return max(self.fit.sigma_m, self._ambiguity_m)
+
+    def reach_m(self) -> float:
+        """How far the centre can be from the best reading, metres.
+
+        A reading of fitness f puts the centres at the distance d(f) the fitness law
+        gives (:func:`~gcs.search.estimator.distance_for_fitness_m`), plus a noise
+        margin. The bound rests on the best reading alone, not on the fit, so it holds
+        even while the fit is still wrong.
+        """
+        return self._reach_m
+
+    def _update_reach(self) -> None:
+        # Cached: claims() runs for every reading and every target.
+        config = self._config
+        self._reach_m = _REACH_MARGIN_M + distance_for_fitness_m(
+            self.best.fitness, config.scan_radius_m, config.target_radius_m
+        )
+
+    def claims(self, north_m: float, east_m: float) -> bool:
+        """Whether a reading there can concern this target.
+
+        The sensor reads a target only within the detection range R of its centre,
+        which lies within :meth:`reach_m` of the best reading: a reading farther than
+        R plus that reach from the best reading cannot be of this target. Positive
+        readings outside every target's claim are new targets; zero readings inside
+        a claim constrain the fit.
+        """
+        return math.hypot(north_m - self.best.north_m, east_m - self.best.east_m) <= (
+            self._config.detection_range_m + self.reach_m()
+        )
 
     def distance_m(self, north_m: float, east_m: float) -> float:
         """Distance from the centre estimate to a point, metres."""
@@ -208,13 +246,18 @@ class TargetTrack:
             return None
         best = improve_best_guess(self.best, self._grid, north_m, east_m, fitness)
         moved = best.code != self.best.code
-        self.best = best
+        if best is not self.best:
+            self.best = best
+            self._update_reach()
         if not moved:
             return None
         return BestGuessUpdate(now_s, self.target_id, vehicle_id, best.code, best.fitness)
 
     def refit(self, now_s: float) -> EstimateUpdate | None:
-        """Re-estimate the centre if new readings came in and the interval has passed."""
+        """Re-estimate the centre if new readings came in and the interval has passed.
+
+        Returns the update, or None when no fit was due or the fit was discarded.
+        """
         criterion = self._config.pinpoint
         if (
             self.pinpointed_s is not None
@@ -228,23 +271,29 @@ class TargetTrack:
             return None
         pn, pe = np.asarray(self._north_m), np.asarray(self._east_m)
         centre = self.centre()
-        # Zero readings farther than the window cannot constrain an estimate near the
-        # current one; dropping them keeps the fit small while vehicles criss-cross.
+        # The claim shrinks as the best fitness rises: zero readings it no longer covers
+        # cannot constrain any possible centre, and dropping them keeps the fit small.
         near = np.flatnonzero(
-            positive | (np.hypot(pn - centre[0], pe - centre[1]) < self.window_m())
+            positive
+            | (
+                np.hypot(pn - self.best.north_m, pe - self.best.east_m)
+                <= self._config.detection_range_m + self.reach_m()
+            )
         )
         if near.size > _MAX_FIT_READINGS:
             near = near[np.linspace(0, near.size - 1, _MAX_FIT_READINGS).astype(np.int64)]
-        weights = f[positive]
-        starts = [
-            centre,
-            (
-                float(np.dot(weights, pn[positive]) / weights.sum()),
-                float(np.dot(weights, pe[positive]) / weights.sum()),
-            ),
-            principal_mirror(*centre, pn[positive], pe[positive]),
-        ]
-        self.fit = fit_centre(
+        starts = [centre]
+        if self.fit is None:
+            weights = f[positive]
+            starts.append(
+                (
+                    float(np.dot(weights, pn[positive]) / weights.sum()),
+                    float(np.dot(weights, pe[positive]) / weights.sum()),
+                )
+            )
+        if self._ambiguity_m > 0.0 or self.fit is None:
+            starts.append(principal_mirror(*centre, pn[positive], pe[positive]))
+        fit = fit_centre(
             pn[near],
             pe[near],
             f[near],
@@ -255,14 +304,25 @@ class TargetTrack:
         )
         self._last_fit_s = now_s
         self._fresh = False
+        # A fit the readings do not pin down, or one beyond the reach of the best
+        # reading, is discarded: the previous estimate stands.
+        if (
+            not math.isfinite(fit.sigma_m)
+            or math.dist((fit.north_m, fit.east_m), (self.best.north_m, self.best.east_m))
+            > self.reach_m()
+        ):
+            return None
+        self.fit = fit
         self._history.append(self.centre())
+        pos_n, pos_e = pn[positive], pe[positive]
+        self._bearing_gap_rad = max_bearing_gap_rad(fit.north_m, fit.east_m, pos_n, pos_e)
+        self._ambiguity_m = (
+            0.0
+            if self._bearing_gap_rad < math.pi
+            else math.dist(self.centre(), principal_mirror(*self.centre(), pos_n, pos_e))
+        )
         return EstimateUpdate(
-            now_s,
-            self.target_id,
-            self.fit.north_m,
-            self.fit.east_m,
-            self.fit.sigma_m,
-            self.n_positive,
+            now_s, self.target_id, fit.north_m, fit.east_m, self.sigma_m(), self.n_positive
         )
 
     def meets_pinpoint_criterion(self) -> bool:
@@ -277,12 +337,7 @@ class TargetTrack:
         latest = self._history[-1]
         if any(math.dist(h, latest) > criterion.stable_m for h in self._history):
             return False
-        f = np.asarray(self._fitness)
-        positive = f > self._config.detection_fitness
-        gap_rad = max_bearing_gap_rad(
-            *latest, np.asarray(self._north_m)[positive], np.asarray(self._east_m)[positive]
-        )
-        return gap_rad < math.radians(criterion.max_bearing_gap_deg)
+        return self._bearing_gap_rad < math.radians(criterion.max_bearing_gap_deg)
 
     def estimate(self) -> TargetEstimate:
         """The public view of this target."""

@@ -167,9 +167,7 @@ class SwarmSearch:
             self._observe_positive(vehicle_id, now_s, north_m, east_m, fitness)
         else:
             for track in self._tracks:
-                if track.pinpointed_s is None and track.distance_m(north_m, east_m) < (
-                    track.window_m()
-                ):
+                if track.pinpointed_s is None and track.claims(north_m, east_m):
                     track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
                     self._refit(track, now_s)
         self._recent.append((north_m, east_m, fitness))
@@ -257,9 +255,9 @@ class SwarmSearch:
     def _observe_positive(
         self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
     ) -> None:
-        # A positive reading belongs to the nearest target whose window holds it; one
-        # that no window holds is a new target.
-        near = [t for t in self._tracks if t.distance_m(north_m, east_m) < t.window_m()]
+        # A positive reading belongs to the nearest target that claims it; one that no
+        # target claims is a new target.
+        near = [t for t in self._tracks if t.claims(north_m, east_m)]
         if near:
             track = min(near, key=lambda t: t.distance_m(north_m, east_m))
             update = track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
@@ -273,7 +271,7 @@ class SwarmSearch:
         # The zero readings just before the detection (the detecting vehicle's approach
         # among them) say where the target is not.
         for n, e, f in self._recent:
-            if f <= self._config.detection_fitness and track.distance_m(n, e) < track.window_m():
+            if f <= self._config.detection_fitness and track.claims(n, e):
                 track.add_reading(now_s, vehicle_id, n, e, f)
         self._tracks.append(track)
         self._events.append(Detection(now_s, track.target_id, vehicle_id, north_m, east_m, fitness))
