@@ -60,6 +60,10 @@ class SearchStrategy(Protocol):
         """A primary-sensor reading taken at a position."""
         ...
 
+    def waypoint_reached(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
+        """The vehicle reports it reached one of the waypoints it was given."""
+        ...
+
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
         """A vehicle fell silent; its role is taken over."""
         ...
@@ -159,8 +163,7 @@ class SwarmSearch:
         while plan and math.hypot(plan[0].north_m - north_m, plan[0].east_m - east_m) <= (
             plan[0].acceptance_radius_m
         ):
-            if plan.popleft().why == MIGRATE:
-                self._enter(vehicle_id, now_s)
+            self._consume_head(vehicle_id, now_s)
         if self._config.area.contains(north_m, east_m):
             self._enter(vehicle_id, now_s)
         if fitness > self._config.detection_fitness:
@@ -171,6 +174,17 @@ class SwarmSearch:
                     track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
                     self._refit(track, now_s)
         self._recent.append((north_m, east_m, fitness))
+
+    def waypoint_reached(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
+        """Consume a waypoint the vehicle reports reached, and any planned before it.
+
+        Readings usually consume it first (see the module docstring); then this is a
+        no-op, as it is for a waypoint of a plan since replaced.
+        """
+        if waypoint not in self._plans.get(vehicle_id, ()):
+            return
+        while self._consume_head(vehicle_id, now_s) != waypoint:
+            pass
 
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
         """Drop a vehicle: its unflown search points go back, its role is taken over."""
@@ -355,6 +369,12 @@ class SwarmSearch:
         plan.clear()
         self._pass_basis.pop(vehicle_id, None)
 
+    def _consume_head(self, vehicle_id: int, now_s: float) -> Waypoint:
+        head = self._plans[vehicle_id].popleft()
+        if head.why == MIGRATE:
+            self._enter(vehicle_id, now_s)
+        return head
+
     def _enter(self, vehicle_id: int, now_s: float) -> None:
         if vehicle_id not in self._entered:
             self._entered.add(vehicle_id)
@@ -399,6 +419,8 @@ class SwarmSearch:
             return []
         # Nothing left to search: everyone joins the pinpointing.
         self._assign(now_s, "area exhausted")
+        if self._role[vehicle_id] == SEARCH:
+            return []
         return self._generate(vehicle_id, now_s)
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
@@ -428,7 +450,7 @@ class SwarmSearch:
         return [Waypoint(north_m, east_m, acceptance_m, track.role)]
 
 
-def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SwarmSearch:
+def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrategy:
     """Build the strategy a mission names (``config.strategy``).
 
     Parameters

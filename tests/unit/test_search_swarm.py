@@ -1,0 +1,347 @@
+"""The swarm search end to end on synthetic readings: point-mass vehicles, no network.
+
+A point mass flies at the Puma's trim speed straight at the head of its plan and reports
+a reading every 0.2 s (5 Hz), with the exact fitness law of the primary sensor
+(optionally noisy). That is enough to exercise migration, detection, roles, the to-do
+list, pinpointing and the baselines through the same interface the ground station uses.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from gcs.search import SearchArea, SearchConfig, SearchStrategy, make_strategy
+from gcs.search.chromosome import ChromosomeGrid, mutate
+from gcs.search.pinpoint import BestGuess, adaptive_mutation_rate, improve_best_guess
+from gcs.search.records import Detection, Pinpointed, RoleChange
+from geometry.circles import fitness
+
+AREA = SearchArea(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+PAPER_TARGET = (2600.0, 2900.0)
+SPEED_MPS = 42.08
+DT_S = 0.2
+
+
+def config(strategy: str = "paper", vehicles: Sequence[int] = (1, 2, 3, 4)) -> SearchConfig:
+    return SearchConfig(area=AREA, vehicle_ids=tuple(vehicles), strategy=strategy, seed=1)
+
+
+class PointMassFleet:
+    """Point-mass vehicles flying a strategy's plans and feeding it readings."""
+
+    def __init__(
+        self,
+        strategy: SearchStrategy,
+        vehicles: Sequence[int],
+        targets: Sequence[tuple[float, float]],
+        fitness_sigma: float = 0.0,
+        seed: int = 0,
+    ) -> None:
+        self.strategy = strategy
+        # Entering from the bottom-left corner, spaced apart, as in the paper's Fig. 11.
+        self.position = {v: np.array([-300.0 - 150.0 * i, -300.0]) for i, v in enumerate(vehicles)}
+        self.targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
+        self.fitness_sigma = fitness_sigma
+        self.rng = np.random.default_rng(seed)
+        self.now_s = 0.0
+        self.events: list = []
+
+    def fitness_at(self, p: np.ndarray) -> float:
+        if self.targets.size == 0:
+            return 0.0
+        f = float(fitness(np.hypot(*(self.targets - p).T), 250.0, 250.0).max())
+        if f > 0.0 and self.fitness_sigma > 0.0:
+            f = float(np.clip(f + self.rng.normal(0.0, self.fitness_sigma), 1e-3, 1.0))
+        return f
+
+    def lose(self, vehicle_id: int) -> None:
+        del self.position[vehicle_id]
+        self.strategy.vehicle_lost(vehicle_id, self.now_s)
+
+    def step(self) -> None:
+        for v, p in self.position.items():
+            plan = self.strategy.next_waypoints(v, self.now_s, 2)
+            if plan:
+                d = np.array([plan[0].north_m, plan[0].east_m]) - p
+                n = float(np.linalg.norm(d))
+                if n > 0.0:
+                    p += d / n * min(SPEED_MPS * DT_S, n)
+            self.strategy.observe_reading(
+                v, self.now_s, float(p[0]), float(p[1]), self.fitness_at(p)
+            )
+        self.events.extend(self.strategy.take_events())
+        self.now_s += DT_S
+
+    def run_until(self, condition, limit_s: float) -> float:
+        while not condition() and self.now_s < limit_s:
+            self.step()
+        return self.now_s
+
+
+def fleet(
+    strategy: str = "paper", vehicles: Sequence[int] = (1, 2, 3, 4), targets=(PAPER_TARGET,), **kw
+):
+    return PointMassFleet(
+        make_strategy(config(strategy, vehicles), np.random.default_rng(1)), vehicles, targets, **kw
+    )
+
+
+def error_m(estimate, truth: tuple[float, float]) -> float:
+    return math.dist((estimate.north_m, estimate.east_m), truth)
+
+
+# --- the adaptive algorithm alone ---------------------------------------------------
+
+
+def test_adaptive_algorithm_converges_on_the_grid_point_nearest_the_target() -> None:
+    grid = ChromosomeGrid(AREA, 4)
+    target = np.array(PAPER_TARGET)
+
+    def reading_at(p: np.ndarray) -> float:
+        return float(fitness(np.hypot(*(p - target)), 250.0, 250.0))
+
+    rounds_needed = []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        # Three pinpointers set off from where a target was barely seen (fitness ~ 0.003).
+        start = target + np.array([480.0, 0.0])
+        positions = [start.copy() for _ in range(3)]
+        best = BestGuess(grid.encode(*start), reading_at(start), *start)
+        rounds = 0
+        while best.code != grid.encode(*target) and rounds < 50:
+            rounds += 1
+            for k, p in enumerate(positions):
+                rate = adaptive_mutation_rate(best.fitness)
+                goal = np.array(grid.decode(mutate(best.code, rate, grid.n_bits, rng)))
+                # Readings along the straight leg, every 8.4 m.
+                leg = goal - p
+                for s in np.append(np.arange(8.4, np.linalg.norm(leg), 8.4), np.linalg.norm(leg)):
+                    q = p + leg * s / max(np.linalg.norm(leg), 1e-9)
+                    best = improve_best_guess(best, grid, *q, reading_at(q))
+                positions[k] = goal
+        rounds_needed.append(rounds)
+    # Measured over these seeds: median 3 rounds (of 3 legs each), worst about 10.
+    assert max(rounds_needed) < 50
+    assert np.median(rounds_needed) <= 5
+    assert best.fitness > 0.8
+
+
+def test_best_guess_moves_only_on_a_higher_fitness() -> None:
+    grid = ChromosomeGrid(AREA, 4)
+    best = BestGuess(grid.encode(100.0, 100.0), 0.2, 100.0, 100.0)
+    assert improve_best_guess(best, grid, 3000.0, 3000.0, 0.2) is best
+    better = improve_best_guess(best, grid, 3000.0, 3000.0, 0.5)
+    assert (better.code, better.fitness) == (grid.encode(3000.0, 3000.0), 0.5)
+
+
+# --- migration, detection and roles ---------------------------------------------------
+
+
+def test_migration_first_then_search_inside_the_area() -> None:
+    f = fleet(targets=())
+    assert f.strategy.mode() == "migration"
+    plan = f.strategy.next_waypoints(1, 0.0, 2)
+    assert [w.why for w in plan] == ["migrate", "search"]
+    assert AREA.contains(plan[0].north_m, plan[0].east_m)
+    assert set(f.strategy.roles().values()) == {"migrate"}
+    f.run_until(lambda: f.strategy.mode() != "migration", 200.0)
+    assert f.strategy.mode() == "search"
+    assert set(f.strategy.roles().values()) == {"search"}
+    assert {e.vehicle_id for e in f.events if e.kind == "entered_area"} == {1, 2, 3, 4}
+
+
+def test_a_reported_waypoint_reached_consumes_it_and_those_before_it() -> None:
+    f = fleet(targets=())
+    first, second = f.strategy.next_waypoints(1, 0.0, 2)
+    f.strategy.waypoint_reached(1, second, 0.0)
+    # The migration point was passed on the way: the vehicle counts as in the area.
+    assert f.strategy.roles()[1] == "search"
+    plan = f.strategy.next_waypoints(1, 0.0, 2)
+    assert first not in plan and second not in plan and len(plan) == 2
+    # A report for a point no longer planned changes nothing.
+    f.strategy.waypoint_reached(1, first, 0.0)
+    assert f.strategy.next_waypoints(1, 0.0, 2) == plan
+
+
+def test_a_detection_sends_three_to_pinpoint_and_one_keeps_searching() -> None:
+    f = fleet()
+    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    roles = f.strategy.roles()
+    assert sorted(roles.values()) == ["pinpoint t1"] * 3 + ["search"]
+    detection = next(e for e in f.events if isinstance(e, Detection))
+    # The detecting vehicle is nearest the target and joins the team.
+    assert roles[detection.vehicle_id] == "pinpoint t1"
+    assert f.strategy.mode() == "pinpoint"
+    # Their queued plans went stale: the dispatcher is told to re-upload them.
+    assert f.strategy.replan_needed() >= {v for v, r in roles.items() if r == "pinpoint t1"}
+    assert f.strategy.replan_needed() == set()
+
+
+def test_paper_mission_pinpoints_the_target_within_10_m_and_completes() -> None:
+    f = fleet(fitness_sigma=0.03)
+    f.run_until(f.strategy.done, 3600.0)
+    assert f.strategy.done() and f.strategy.mode() == "complete"
+    (target,) = f.strategy.targets()
+    # Measured: about 3 m from the truth, pinpointed some 30 s after the detection.
+    assert error_m(target, PAPER_TARGET) < 10.0
+    assert target.pinpointed_s is not None and target.pinpointed_s - target.first_detected_s < 300
+    assert f.strategy.coverage_fraction() > 0.95
+    assert any(e.kind == "area_exhausted" for e in f.events)
+    # After pinpointing everyone went back to searching.
+    assert set(f.strategy.roles().values()) == {"search"}
+
+
+def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -> None:
+    f = fleet()
+    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    passes = []
+
+    def pass_planned() -> bool:
+        for v, role in f.strategy.roles().items():
+            plan = f.strategy.next_waypoints(v, f.now_s, 2)
+            if role == "pinpoint t1" and plan and plan[0].why == "pinpoint t1 pass":
+                passes.append(plan)
+        return bool(passes)
+
+    f.run_until(pass_planned, 1500.0)
+    entry, leave = passes[0]
+    centre = f.strategy.targets()[0]
+    # The leg runs through the estimated centre.
+    u = np.array([leave.north_m - entry.north_m, leave.east_m - entry.east_m])
+    c = np.array([centre.north_m - entry.north_m, centre.east_m - entry.east_m])
+    assert abs(u[0] * c[1] - u[1] * c[0]) / np.linalg.norm(u) < 1.0
+
+
+def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() -> None:
+    targets = [(800.0, 1000.0), (2600.0, 2900.0), (3400.0, 700.0)]
+    f = fleet(targets=targets, fitness_sigma=0.02)
+    f.run_until(f.strategy.done, 3600.0)
+    estimates = f.strategy.targets()
+    assert len(estimates) == 3
+    for estimate in estimates:
+        assert min(error_m(estimate, t) for t in targets) < 15.0
+    pinpointed = [e.target_id for e in f.events if isinstance(e, Pinpointed)]
+    queued = [e for e in f.events if e.kind == "target_queued"]
+    assert queued, "a target was detected while the team was busy"
+    # The team takes the to-do list in order of detection.
+    active_order = [
+        int(e.new_role.removeprefix("pinpoint t"))
+        for e in f.events
+        if isinstance(e, RoleChange) and e.new_role.startswith("pinpoint")
+    ]
+    assert list(dict.fromkeys(active_order)) == sorted(set(active_order))
+    assert sorted(pinpointed) == [1, 2, 3]
+
+
+def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
+    f = fleet()
+    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    searcher = next(v for v, r in f.strategy.roles().items() if r == "search")
+    f.lose(searcher)
+    roles = f.strategy.roles()
+    assert roles[searcher] == "lost"
+    assert sorted(roles.values()) == ["lost", "pinpoint t1", "pinpoint t1", "search"]
+    assert f.strategy.next_waypoints(searcher, f.now_s, 2) == []
+    f.run_until(lambda: f.strategy.targets()[0].pinpointed_s is not None, 3600.0)
+    assert error_m(f.strategy.targets()[0], PAPER_TARGET) < 10.0
+
+
+def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
+    f = fleet(vehicles=(1, 2, 3, 4, 5))
+    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
+    searchers = [v for v, r in f.strategy.roles().items() if r == "search"]
+    assert len(team) == 3 and len(searchers) == 2
+    f.lose(team[0])
+    roles = f.strategy.roles()
+    assert sum(r == "pinpoint t1" for r in roles.values()) == 3
+    joined = next(v for v in searchers if roles[v] == "pinpoint t1")
+    stayed = next(v for v in searchers if v != joined)
+    target = f.strategy.targets()[0]
+
+    def distance(v: int) -> float:
+        return math.dist(f.position[v], (target.north_m, target.east_m))
+
+    assert distance(joined) <= distance(stayed)
+    takeover = [e for e in f.strategy.take_events() if isinstance(e, RoleChange)]
+    assert [(e.vehicle_id, e.new_role) for e in takeover] == [
+        (team[0], "lost"),
+        (joined, "pinpoint t1"),
+    ]
+    assert takeover[1].reason == f"vehicle {team[0]} lost"
+
+
+def test_a_vehicle_found_again_searches() -> None:
+    f = fleet(targets=())
+    f.run_until(lambda: f.now_s > 30.0, 100.0)
+    f.strategy.vehicle_lost(2, f.now_s)
+    f.strategy.vehicle_found(2, f.now_s)
+    assert f.strategy.roles()[2] == "search"
+    assert 2 in f.strategy.replan_needed()
+    assert f.strategy.next_waypoints(2, f.now_s, 2)
+
+
+# --- baselines ------------------------------------------------------------------------
+
+
+def test_lawnmower_covers_the_area_with_lanes_two_scan_radii_apart() -> None:
+    f = fleet("lawnmower", targets=())
+    plan = f.strategy.next_waypoints(1, 0.0, 3)
+    assert [w.why for w in plan] == ["migrate", "search", "search"]
+    assert plan[1].east_m == plan[2].east_m == 250.0
+    f.run_until(f.strategy.done, 3600.0)
+    # Measured: about 0.93; what is missed are slivers where a vehicle turning inside the
+    # acceptance radius starts its next lane up to 200 m off the lane line.
+    assert f.strategy.coverage_fraction() > 0.9
+
+
+def test_lawnmower_lanes_of_a_lost_vehicle_are_flown_by_the_others() -> None:
+    f = fleet("lawnmower", targets=())
+    f.run_until(lambda: f.now_s > 60.0, 100.0)
+    f.lose(1)
+    f.run_until(f.strategy.done, 3600.0)
+    assert f.strategy.done()
+    # Vehicle 1's strip is the westernmost kilometre; it is scanned all the same.
+    assert f.strategy.coverage_fraction() > 0.85
+
+
+def test_random_search_covers_most_of_the_area_in_time() -> None:
+    f = fleet("random", targets=())
+    f.run_until(lambda: f.strategy.coverage_fraction() > 0.9, 3600.0)
+    assert f.strategy.coverage_fraction() > 0.9
+    assert all(f.strategy.next_waypoints(v, f.now_s, 2)[0].why == "search" for v in (1, 2, 3, 4))
+
+
+@pytest.mark.parametrize("strategy", ["lawnmower", "random"])
+def test_baselines_pinpoint_like_the_paper(strategy: str) -> None:
+    f = fleet(strategy, fitness_sigma=0.02)
+    f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 3600.0)
+    (target,) = f.strategy.targets()
+    assert error_m(target, PAPER_TARGET) < 10.0
+
+
+# --- determinism and records ------------------------------------------------------------
+
+
+def test_same_seed_same_run() -> None:
+    def trace() -> list:
+        f = fleet(fitness_sigma=0.02)
+        f.run_until(lambda: f.now_s > 250.0, 250.0)
+        return [e.to_record() for e in f.events]
+
+    assert trace() == trace()
+
+
+def test_events_are_json_records_with_a_kind() -> None:
+    f = fleet()
+    f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 1200.0)
+    records = [e.to_record() for e in f.events]
+    kinds = {r["kind"] for r in records}
+    assert {"entered_area", "detection", "role_change", "estimate", "pinpointed"} <= kinds
+    assert all("now_s" in r for r in records)
+    json.dumps(records)
