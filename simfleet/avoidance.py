@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from simfleet.jit import kernel, ufunc
 from simfleet.sensors import ProximityReading
 
 AVOIDANCE_OFFSET_RAD = math.pi / 2.0
@@ -24,9 +25,15 @@ def heading_offset_rad(reading: ProximityReading) -> NDArray[np.float64]:
     alert, turn away from the nearer edge; on an exact tie (an obstacle dead
     ahead) turn starboard, as the rules of the air have head-on aircraft do.
     """
-    port, starboard = reading.port_range_m, reading.starboard_range_m
-    if not reading.any_alert:
-        return np.zeros(port.shape)
-    any_alert = np.isfinite(np.minimum(port, starboard))
-    turn = np.where(starboard < port, -AVOIDANCE_OFFSET_RAD, AVOIDANCE_OFFSET_RAD)
-    return np.where(any_alert, turn, 0.0)
+    return np.asarray(_offset_ufunc(reading.port_range_m, reading.starboard_range_m))
+
+
+def _offset(port_range_m: float, starboard_range_m: float) -> float:
+    if math.isinf(min(port_range_m, starboard_range_m)):
+        return 0.0
+    return -AVOIDANCE_OFFSET_RAD if starboard_range_m < port_range_m else AVOIDANCE_OFFSET_RAD
+
+
+#: The same rule for one vehicle, for the fleet step.
+offset_kernel = kernel(_offset)
+_offset_ufunc = ufunc("float64(float64, float64)", _offset)

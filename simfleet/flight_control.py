@@ -21,6 +21,9 @@ gives no derivative kick; `direction` carries the sign of the control's effect
 in the Puma's tables (e.g. positive theta1s slows the aircraft). Anti-windup is
 conditional integration: the integral freezes while the output is saturated
 and the error would push it further. Controls are perturbations from trim, rad.
+
+One loop's update is written once, :func:`_pid`; the fleet step calls its
+compiled kernel per vehicle and :func:`pid_step` loops it over arrays.
 """
 
 from __future__ import annotations
@@ -30,10 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from simfleet.jit import kernel
+
 # Sign of each control's effect on its loop's error, from the Puma's B matrix:
 # +theta0 climbs (Z_theta0 < 0), +theta1s decelerates (X, M_theta1s), +theta1c
 # rolls right so v grows (L_theta1c > 0), +theta0T yaws left (N_theta0T < 0).
-_DIRECTION = np.array([1.0, -1.0, 1.0, -1.0])
+DIRECTION = np.array([1.0, -1.0, 1.0, -1.0])
 
 
 @dataclass(frozen=True)
@@ -140,9 +145,58 @@ def pid_step(
     integral : ndarray, shape (n, 4)
         The updated integrals.
     """
-    raw = gains.kp * error + gains.ki * integral - gains.kd * measurement_rate
-    out = np.minimum(np.maximum(raw, -gains.limit_rad), gains.limit_rad)
+    return _pid_rows(
+        gains.kp, gains.ki, gains.kd, gains.limit_rad, integral, error, measurement_rate, dt_s
+    )
+
+
+def _pid(
+    kp: float,
+    ki: float,
+    kd: float,
+    limit_rad: float,
+    direction: float,
+    integral: float,
+    error: float,
+    measurement_rate: float,
+    dt_s: float,
+) -> tuple[float, float]:
+    """One loop: (control, updated integral)."""
+    raw = kp * error + ki * integral - kd * measurement_rate
+    out = min(max(raw, -limit_rad), limit_rad)
     # Integrate unless saturated and the error would deepen the saturation.
-    hold = (out != raw) & (error * raw > 0.0)
-    integral = integral + (error * dt_s) * ~hold
-    return _DIRECTION * out, integral
+    if not (out != raw and error * raw > 0.0):
+        integral = integral + error * dt_s
+    return direction * out, integral
+
+
+pid_kernel = kernel(_pid)
+
+
+@kernel
+def _pid_rows(
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    kd: NDArray[np.float64],
+    limit_rad: NDArray[np.float64],
+    integral: NDArray[np.float64],
+    error: NDArray[np.float64],
+    measurement_rate: NDArray[np.float64],
+    dt_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    controls = np.empty(error.shape)
+    updated = np.empty(error.shape)
+    for i in range(error.shape[0]):
+        for k in range(4):
+            controls[i, k], updated[i, k] = pid_kernel(
+                kp[i, k],
+                ki[i, k],
+                kd[i, k],
+                limit_rad[i, k],
+                DIRECTION[k],
+                integral[i, k],
+                error[i, k],
+                measurement_rate[i, k],
+                dt_s,
+            )
+    return controls, updated

@@ -5,6 +5,11 @@ quadrant is right), the acceptance test, the orbit flown when there is no
 route left (the Puma model cannot hover), and the first-order heading-command
 smoothing filter with its turn-rate limit. All functions work on arrays, one
 element per vehicle; angles are radians, north = 0, clockwise positive.
+
+Each law is written once as a scalar function (``_los``, ``_orbit``,
+``_smooth``); the fleet step (:mod:`simfleet.sim`) calls their compiled
+kernels per vehicle and the array functions here are ufuncs of the same
+definitions (:mod:`simfleet.jit`).
 """
 
 from __future__ import annotations
@@ -15,7 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from geometry.angles import wrap_pi
+from simfleet.jit import kernel, ufunc, wrap_pi
+
+_F64_4 = "float64(float64, float64, float64, float64)"
+_F64_5 = "float64(float64, float64, float64, float64, float64)"
 
 
 @dataclass(frozen=True)
@@ -42,9 +50,15 @@ def los_heading_rad(
     north_m: ArrayLike, east_m: ArrayLike, target_north_m: ArrayLike, target_east_m: ArrayLike
 ) -> NDArray[np.float64]:
     """Line-of-sight heading to the target, psi_c = atan2(d_east, d_north), in [-pi, pi]."""
-    d_north = np.asarray(target_north_m, dtype=np.float64) - np.asarray(north_m)
-    d_east = np.asarray(target_east_m, dtype=np.float64) - np.asarray(east_m)
-    return np.arctan2(d_east, d_north)
+    return np.asarray(_los_ufunc(north_m, east_m, target_north_m, target_east_m))
+
+
+def _los(north_m: float, east_m: float, target_north_m: float, target_east_m: float) -> float:
+    return math.atan2(target_east_m - east_m, target_north_m - north_m)
+
+
+los_kernel = kernel(_los)
+_los_ufunc = ufunc(_F64_4, _los)
 
 
 def within_acceptance(
@@ -73,12 +87,23 @@ def orbit_heading_rad(
     On the circle the command is the tangent; outside it turns up to 90 deg
     inward, inside up to 90 deg outward, blending over about half a radius.
     """
-    d_north = np.asarray(north_m, dtype=np.float64) - np.asarray(centre_north_m)
-    d_east = np.asarray(east_m, dtype=np.float64) - np.asarray(centre_east_m)
-    r = np.asarray(radius_m, dtype=np.float64)
-    bearing_from_centre = np.arctan2(d_east, d_north)
-    distance = np.hypot(d_north, d_east)
-    return wrap_pi(bearing_from_centre + 0.5 * np.pi + np.arctan(2.0 * (distance - r) / r))
+    return np.asarray(_orbit_ufunc(north_m, east_m, centre_north_m, centre_east_m, radius_m))
+
+
+def _orbit(
+    north_m: float, east_m: float, centre_north_m: float, centre_east_m: float, radius_m: float
+) -> float:
+    d_north = north_m - centre_north_m
+    d_east = east_m - centre_east_m
+    bearing_from_centre = math.atan2(d_east, d_north)
+    distance = math.hypot(d_north, d_east)
+    return wrap_pi(
+        bearing_from_centre + 0.5 * math.pi + math.atan(2.0 * (distance - radius_m) / radius_m)
+    )
+
+
+orbit_kernel = kernel(_orbit)
+_orbit_ufunc = ufunc(_F64_5, _orbit)
 
 
 @dataclass(frozen=True)
@@ -121,6 +146,13 @@ def smooth_heading(
     result is continuous, not wrapped: compare it with psi through
     :func:`geometry.angles.wrap_pi`.
     """
-    step = np.asarray(gain) * wrap_pi(command_rad - filtered_rad)
-    limit = np.asarray(max_step_rad)
-    return filtered_rad + np.minimum(np.maximum(step, -limit), limit)
+    return np.asarray(_smooth_ufunc(filtered_rad, command_rad, gain, max_step_rad))
+
+
+def _smooth(filtered_rad: float, command_rad: float, gain: float, max_step_rad: float) -> float:
+    step = gain * wrap_pi(command_rad - filtered_rad)
+    return filtered_rad + min(max(step, -max_step_rad), max_step_rad)
+
+
+smooth_kernel = kernel(_smooth)
+_smooth_ufunc = ufunc(_F64_4, _smooth)

@@ -27,6 +27,7 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from simfleet.jit import kernel
 from simfleet.puma_data import HelisimData, HelisimTable
 
 #: The paper's trim: 81.8 kt (42.08 m/s) straight and level.
@@ -61,6 +62,9 @@ class C:
     THETA1C = 2
     THETA0T = 3
 
+
+# Compiled code cannot read class attributes; it freezes module-level ints.
+_U, _V, _W, _PHI, _THETA, _PSI = S.U, S.V, S.W, S.PHI, S.THETA, S.PSI
 
 # Padfield's order [u w q theta v p phi r], as indices into the paper order.
 _FROM_PADFIELD = np.array([S.U, S.W, S.Q, S.THETA, S.V, S.P, S.PHI, S.R])
@@ -234,6 +238,56 @@ def discretise(model: LinearModel, control_dt_s: float, substeps: int) -> Discre
     )
 
 
+def _ned_velocity(
+    u_mps: float,
+    v_mps: float,
+    w_mps: float,
+    phi_rad: float,
+    theta_rad: float,
+    psi_rad: float,
+) -> tuple[float, float, float]:
+    """Rotate total body velocity (u, v, w) by bank, pitch, heading: (north, east, down)."""
+    c_phi, s_phi = math.cos(phi_rad), math.sin(phi_rad)
+    c_theta, s_theta = math.cos(theta_rad), math.sin(theta_rad)
+    c_psi, s_psi = math.cos(psi_rad), math.sin(psi_rad)
+    lateral = v_mps * c_phi - w_mps * s_phi  # level-frame sideways
+    vertical = v_mps * s_phi + w_mps * c_phi  # body-down after un-banking
+    forward = u_mps * c_theta + vertical * s_theta
+    down = vertical * c_theta - u_mps * s_theta
+    return forward * c_psi - lateral * s_psi, forward * s_psi + lateral * c_psi, down
+
+
+_ned_velocity_kernel = kernel(_ned_velocity)
+
+
+@kernel
+def ned_velocity_row(
+    x: NDArray[np.float64], trim: NDArray[np.float64]
+) -> tuple[float, float, float]:
+    """Euler transformation of one 9-state row; `trim` is :func:`trim_vector`."""
+    return _ned_velocity_kernel(
+        x[_U] + trim[0],
+        x[_V],
+        x[_W] + trim[1],
+        x[_PHI] + trim[2],
+        x[_THETA] + trim[3],
+        x[_PSI],
+    )
+
+
+def trim_vector(model: LinearModel) -> NDArray[np.float64]:
+    """(U_E, W_E, phi_e, theta_e), the trim the kernels add to the perturbation states."""
+    return np.array([model.trim_u_mps, model.trim_w_mps, model.trim_phi_rad, model.trim_theta_rad])
+
+
+@kernel
+def _ned_velocity_rows(x: NDArray[np.float64], trim: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.empty((x.shape[0], 3))
+    for i in range(x.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = ned_velocity_row(x[i], trim)
+    return out
+
+
 def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """Euler transformation: body velocity (trim plus perturbation) to Earth axes.
 
@@ -249,20 +303,9 @@ def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.f
     ndarray, shape (..., 3)
         Ground velocity north, east, down, m/s (still air).
     """
-    # Each rotation is a complex multiplication, which keeps the number of numpy
-    # calls (the cost for small fleets) low: rot = exp(i [phi, theta, psi]).
-    rot = np.exp(1j * (x[..., S.PHI : S.PSI + 1] + model.trim_attitude_rad))
-    # Bank: (v + i w) e^{i phi} = (lateral in the level frame) + i (vertical before pitch).
-    banked = (x[..., S.V] + 1j * (x[..., S.W] + model.trim_w_mps)) * rot[..., 0]
-    # Pitch: (u + i vertical) e^{-i theta} = forward + i down.
-    pitched = (x[..., S.U] + model.trim_u_mps + 1j * banked.imag) * rot[..., 1].conj()
-    # Heading: (forward + i lateral) e^{i psi} = north + i east.
-    horizontal = (pitched.real + 1j * banked.real) * rot[..., 2]
-    out = np.empty((*x.shape[:-1], 3))
-    out[..., 0] = horizontal.real
-    out[..., 1] = horizontal.imag
-    out[..., 2] = pitched.imag
-    return out
+    rows = np.ascontiguousarray(np.reshape(x, (-1, 9)), dtype=np.float64)
+    out: NDArray[np.float64] = _ned_velocity_rows(rows, trim_vector(model))
+    return out.reshape((*np.shape(x)[:-1], 3))
 
 
 @dataclass(frozen=True)
@@ -307,9 +350,81 @@ def propagate(
         Ground velocity at the start (``ned_velocity_mps(dm.model, x)``), passed in
         because the caller has it from the previous period.
     """
+    x_end, displacement, velocity = propagate_rows(
+        np.ascontiguousarray(x, dtype=np.float64),
+        np.ascontiguousarray(controls, dtype=np.float64),
+        np.ascontiguousarray(velocity_ned_mps, dtype=np.float64),
+        dm.phi_sub,
+        dm.gamma_sub,
+        dm.physics_dt_s,
+        trim_vector(dm.model),
+    )
+    return Propagation(x=x_end, displacement_ned_m=displacement, velocity_ned_mps=velocity)
+
+
+@kernel
+def propagate_one(
+    x: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    velocity_ned_mps: NDArray[np.float64],
+    phi_sub: NDArray[np.float64],
+    gamma_sub: NDArray[np.float64],
+    physics_dt_s: float,
+    trim: NDArray[np.float64],
+    x_out: NDArray[np.float64],
+    displacement_out: NDArray[np.float64],
+    velocity_out: NDArray[np.float64],
+) -> None:
+    """:func:`propagate` for one vehicle, writing into the three output rows."""
+    substeps = phi_sub.shape[1] // 9
+    sub = np.empty(9)
+    # Trapezoidal rule: h (v_0 / 2 + v_1 + ... + v_{S-1} + v_S / 2).
+    total = 0.5 * velocity_ned_mps
+    for k in range(substeps):
+        for j in range(9):
+            col = 9 * k + j
+            acc = 0.0
+            for i in range(9):
+                acc += x[i] * phi_sub[i, col]
+            for i in range(4):
+                acc += controls[i] * gamma_sub[i, col]
+            sub[j] = acc
+        v_n, v_e, v_d = ned_velocity_row(sub, trim)
+        weight = 0.5 if k == substeps - 1 else 1.0
+        total[0] += weight * v_n
+        total[1] += weight * v_e
+        total[2] += weight * v_d
+    x_out[:] = sub
+    displacement_out[:] = physics_dt_s * total
+    velocity_out[0], velocity_out[1], velocity_out[2] = v_n, v_e, v_d
+
+
+@kernel
+def propagate_rows(
+    x: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    velocity_ned_mps: NDArray[np.float64],
+    phi_sub: NDArray[np.float64],
+    gamma_sub: NDArray[np.float64],
+    physics_dt_s: float,
+    trim: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`propagate_one` for every row; returns (x, displacement, velocity)."""
     n = x.shape[0]
-    subs = (x @ dm.phi_sub + controls @ dm.gamma_sub).reshape(n, dm.substeps, 9)
-    vel = ned_velocity_mps(dm.model, subs)
-    h = dm.physics_dt_s
-    displacement = h * (vel.sum(axis=1) - 0.5 * (vel[:, -1] - velocity_ned_mps))
-    return Propagation(x=subs[:, -1], displacement_ned_m=displacement, velocity_ned_mps=vel[:, -1])
+    x_out = np.empty((n, 9))
+    displacement = np.empty((n, 3))
+    velocity = np.empty((n, 3))
+    for i in range(n):
+        propagate_one(
+            x[i],
+            controls[i],
+            velocity_ned_mps[i],
+            phi_sub,
+            gamma_sub,
+            physics_dt_s,
+            trim,
+            x_out[i],
+            displacement[i],
+            velocity[i],
+        )
+    return x_out, displacement, velocity

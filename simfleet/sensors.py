@@ -9,6 +9,10 @@ from the nose, each with a range limit. They see the edge of an obstacle
 circle: the range is the distance to the nearest point of the circle that
 lies in the sector, and the sector alerts when that is within range. An
 obstacle dead ahead is in both. The sensors cannot tell moving from static.
+
+The proximity geometry is written once per vehicle (:func:`_proximity_one`,
+scalar); the fleet step calls its compiled kernel and :func:`proximity`
+loops it over a fleet.
 """
 
 from __future__ import annotations
@@ -19,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from geometry.angles import wrap_pi
 from geometry.circles import fitness
+from simfleet.jit import kernel, wrap_pi
 from simfleet.world import Obstacles, Targets
 
 #: Half-width of each sector, rad. 60 deg either side of the nose: wide enough
@@ -87,41 +91,109 @@ class ProximityReading:
         return np.asarray(np.isfinite(self.starboard_range_m))
 
     @staticmethod
+    def of(
+        port_range_m: NDArray[np.float64], starboard_range_m: NDArray[np.float64]
+    ) -> ProximityReading:
+        """A reading from both sectors' ranges (inf where clear)."""
+        return ProximityReading(
+            port_range_m,
+            starboard_range_m,
+            any_alert=bool(np.isfinite(np.minimum(port_range_m, starboard_range_m)).any()),
+        )
+
+    @staticmethod
     def clear(n: int) -> ProximityReading:
         """Nothing in range for any of `n` vehicles."""
         return ProximityReading(np.full(n, np.inf), np.full(n, np.inf), any_alert=False)
 
 
 def _sector_range_m(
-    relative_bearing_rad: NDArray[np.float64],
-    distance_m: NDArray[np.float64],
-    radius_m: NDArray[np.float64],
+    relative_bearing_rad: float,
+    distance_m: float,
+    radius_m: float,
     low_rad: float,
     high_rad: float,
-) -> NDArray[np.float64]:
-    """Distance to the nearest point of each circle within one sector, inf if none.
+) -> float:
+    """Distance to the nearest point of a circle within one sector, inf if none.
 
     If the centre's bearing is inside the sector the nearest point is straight
     toward the centre (d - r). Otherwise it lies on the nearer sector edge, a
     ray at angle alpha from the centre line, which meets the circle at
     d cos(alpha) - sqrt(r^2 - d^2 sin^2(alpha)) when it meets it at all.
     """
-    inside = (relative_bearing_rad >= low_rad) & (relative_bearing_rad <= high_rad)
-    edge = np.where(
-        np.abs(wrap_pi(relative_bearing_rad - low_rad))
-        < np.abs(wrap_pi(relative_bearing_rad - high_rad)),
-        low_rad,
-        high_rad,
+    if distance_m <= radius_m:
+        return 0.0  # inside the circle every direction is at range 0
+    if low_rad <= relative_bearing_rad <= high_rad:
+        return distance_m - radius_m
+    nearer_low = abs(wrap_pi(relative_bearing_rad - low_rad)) < abs(
+        wrap_pi(relative_bearing_rad - high_rad)
     )
-    alpha = wrap_pi(relative_bearing_rad - edge)
-    miss = distance_m * np.sin(alpha)
+    alpha = wrap_pi(relative_bearing_rad - (low_rad if nearer_low else high_rad))
+    miss = distance_m * math.sin(alpha)
     chord_sq = radius_m * radius_m - miss * miss
-    along = distance_m * np.cos(alpha)
-    ray_hit = (chord_sq >= 0.0) & (along > 0.0)
-    ray_range = along - np.sqrt(np.maximum(chord_sq, 0.0))
-    nearest = np.where(inside, distance_m - radius_m, np.where(ray_hit, ray_range, np.inf))
-    # Inside the circle every direction is at range 0.
-    return np.where(distance_m <= radius_m, 0.0, nearest)
+    along = distance_m * math.cos(alpha)
+    if chord_sq >= 0.0 and along > 0.0:
+        return along - math.sqrt(chord_sq)
+    return math.inf
+
+
+_sector_range_kernel = kernel(_sector_range_m)
+
+
+def _proximity_one(
+    north_m: float,
+    east_m: float,
+    psi_rad: float,
+    centre_north_m: NDArray[np.float64],
+    centre_east_m: NDArray[np.float64],
+    radius_m: NDArray[np.float64],
+    range_m: float,
+) -> tuple[float, float]:
+    """(port, starboard) range of one vehicle, metres; inf when nothing is within range."""
+    port = math.inf
+    starboard = math.inf
+    for j in range(radius_m.shape[0]):
+        d_north = centre_north_m[j] - north_m
+        d_east = centre_east_m[j] - east_m
+        distance = math.sqrt(d_north * d_north + d_east * d_east)
+        # Obstacles are sparse, and no point of a circle is nearer than d - r.
+        if distance - radius_m[j] > range_m:
+            continue
+        bearing = wrap_pi(math.atan2(d_east, d_north) - psi_rad)
+        port = min(
+            port, _sector_range_kernel(bearing, distance, radius_m[j], -SECTOR_HALF_ANGLE_RAD, 0.0)
+        )
+        starboard = min(
+            starboard,
+            _sector_range_kernel(bearing, distance, radius_m[j], 0.0, SECTOR_HALF_ANGLE_RAD),
+        )
+    return (
+        port if port <= range_m else math.inf,
+        starboard if starboard <= range_m else math.inf,
+    )
+
+
+proximity_kernel = kernel(_proximity_one)
+
+
+@kernel
+def _proximity_rows(
+    north_m: NDArray[np.float64],
+    east_m: NDArray[np.float64],
+    psi_rad: NDArray[np.float64],
+    centre_north_m: NDArray[np.float64],
+    centre_east_m: NDArray[np.float64],
+    radius_m: NDArray[np.float64],
+    range_m: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    n = north_m.shape[0]
+    port = np.empty(n)
+    starboard = np.empty(n)
+    for i in range(n):
+        port[i], starboard[i] = proximity_kernel(
+            north_m[i], east_m[i], psi_rad[i], centre_north_m, centre_east_m, radius_m, range_m[i]
+        )
+    return port, starboard
 
 
 def proximity(
@@ -146,24 +218,13 @@ def proximity(
         Each vehicle's sensor range, metres.
     """
     centre_n, centre_e = obstacles.centres_at(time_s)
-    d_north = centre_n[None, :] - north_m[:, None]
-    d_east = centre_e[None, :] - east_m[:, None]
-    distance = np.sqrt(d_north * d_north + d_east * d_east)
-    radius = obstacles.radius_m[None, :]
-    # Obstacles are sparse: mostly nothing is near, and then no sector geometry is needed.
-    if (distance - radius).min() > range_m.max():
-        return ProximityReading.clear(north_m.shape[0])
-    bearing = wrap_pi(np.arctan2(d_east, d_north) - psi_rad[:, None])
-    port = _sector_range_m(bearing, distance, radius, -SECTOR_HALF_ANGLE_RAD, 0.0).min(
-        axis=1, initial=np.inf
+    port, starboard = _proximity_rows(
+        np.ascontiguousarray(north_m, dtype=np.float64),
+        np.ascontiguousarray(east_m, dtype=np.float64),
+        np.ascontiguousarray(psi_rad, dtype=np.float64),
+        centre_n,
+        centre_e,
+        obstacles.radius_m,
+        np.ascontiguousarray(range_m, dtype=np.float64),
     )
-    starboard = _sector_range_m(bearing, distance, radius, 0.0, SECTOR_HALF_ANGLE_RAD).min(
-        axis=1, initial=np.inf
-    )
-    port = np.where(port <= range_m, port, np.inf)
-    starboard = np.where(starboard <= range_m, starboard, np.inf)
-    return ProximityReading(
-        port_range_m=port,
-        starboard_range_m=starboard,
-        any_alert=bool(np.isfinite(np.minimum(port, starboard)).any()),
-    )
+    return ProximityReading.of(port, starboard)

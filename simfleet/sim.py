@@ -20,20 +20,31 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from geometry.angles import wrap_pi
-from simfleet.avoidance import heading_offset_rad
-from simfleet.flight_control import DEFAULT_GAINS, AutopilotGains, PackedGains, pack_gains, pid_step
+from geometry.angles import wrap_pi as wrap_pi_array
+from simfleet.avoidance import offset_kernel
+from simfleet.flight_control import (
+    DEFAULT_GAINS,
+    DIRECTION,
+    AutopilotGains,
+    PackedGains,
+    pack_gains,
+    pid_kernel,
+)
 from simfleet.guidance import (
     HeadingFilter,
     Waypoint,
-    los_heading_rad,
-    orbit_heading_rad,
-    smooth_heading,
+    los_kernel,
+    orbit_kernel,
+    smooth_kernel,
     within_acceptance,
 )
+from simfleet.jit import kernel, wrap_pi
 from simfleet.model import DiscreteModel, S, ned_velocity_mps, propagate
-from simfleet.sensors import ProximityReading, proximity, scan_fitness
+from simfleet.sensors import ProximityReading, proximity_kernel, scan_fitness
 from simfleet.world import World
+
+# Compiled code freezes module-level ints, not class attributes.
+_U, _V, _PSI = S.U, S.V, S.PSI
 
 #: Control period, seconds (5 Hz): sensing, guidance, avoidance and the PID loops.
 DEFAULT_CONTROL_DT_S = 0.2
@@ -194,39 +205,40 @@ def control_update(
     offset and proximity reading; the physics is untouched (that is
     :func:`advance`). Pure: same inputs, same outputs.
     """
-    north = state.position_ned_m[:, 0]
-    east = state.position_ned_m[:, 1]
-    psi = state.x[:, S.PSI]
-    if world.obstacles.radius_m.size:
-        reading = proximity(
-            north, east, psi, world.obstacles, state.time_s, config.proximity_range_m
-        )
-        offset = heading_offset_rad(reading) * config.avoidance_enabled
-    else:
-        reading, offset = state.proximity, state.heading_offset_rad
-    command = los_heading_rad(north, east, steering.north_m, steering.east_m) + offset
-    if steering.orbiting.any():
-        orbit = orbit_heading_rad(
-            north, east, steering.north_m, steering.east_m, config.orbit_radius_m
-        )
-        command = np.where(steering.orbiting, orbit + offset, command)
-    heading = smooth_heading(
-        state.heading_command_rad, command, config.filter_gain, config.filter_max_step_rad
+    obstacles = world.obstacles
+    centre_n, centre_e = obstacles.centres_at(state.time_s)
+    gains = config.gains
+    controls, integral, heading, offset, port, starboard = _control_rows(
+        state.x,
+        state.position_ned_m,
+        state.velocity_ned_mps,
+        state.controls,
+        state.integral,
+        state.heading_command_rad,
+        state.heading_offset_rad,
+        state.proximity.port_range_m,
+        state.proximity.starboard_range_m,
+        steering.north_m,
+        steering.east_m,
+        steering.altitude_m,
+        steering.orbiting,
+        gains.kp,
+        gains.ki,
+        gains.kd,
+        gains.limit_rad,
+        config.proximity_range_m,
+        config.avoidance_enabled,
+        config.filter_gain,
+        config.filter_max_step_rad,
+        config.orbit_radius_m,
+        centre_n,
+        centre_e,
+        obstacles.radius_m,
+        dm.model.a,
+        dm.model.b,
+        dm.control_dt_s,
     )
-    # Rates for the derivative terms, as the IMU and air data would give them.
-    x_dot = state.x @ dm.model.a.T + state.controls @ dm.model.b.T
-    n = psi.shape[0]
-    error = np.empty((n, 4))
-    error[:, 0] = steering.altitude_m + state.position_ned_m[:, 2]
-    error[:, 1] = -state.x[:, S.U]
-    error[:, 2] = -state.x[:, S.V]
-    error[:, 3] = wrap_pi(heading - psi)
-    rate = np.empty((n, 4))
-    rate[:, 0] = -state.velocity_ned_mps[:, 2]
-    rate[:, 1] = x_dot[:, S.U]
-    rate[:, 2] = x_dot[:, S.V]
-    rate[:, 3] = x_dot[:, S.PSI]
-    controls, integral = pid_step(config.gains, state.integral, error, rate, dm.control_dt_s)
+    reading = ProximityReading.of(port, starboard) if obstacles.radius_m.size else state.proximity
     return FleetState(
         time_s=state.time_s,
         x=state.x,
@@ -238,6 +250,107 @@ def control_update(
         heading_offset_rad=offset,
         proximity=reading,
     )
+
+
+@kernel
+def _control_rows(
+    x: NDArray[np.float64],
+    position_ned_m: NDArray[np.float64],
+    velocity_ned_mps: NDArray[np.float64],
+    controls: NDArray[np.float64],
+    integral: NDArray[np.float64],
+    heading_command_rad: NDArray[np.float64],
+    heading_offset_rad: NDArray[np.float64],
+    port_range_m: NDArray[np.float64],
+    starboard_range_m: NDArray[np.float64],
+    target_north_m: NDArray[np.float64],
+    target_east_m: NDArray[np.float64],
+    target_altitude_m: NDArray[np.float64],
+    orbiting: NDArray[np.bool_],
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    kd: NDArray[np.float64],
+    limit_rad: NDArray[np.float64],
+    proximity_range_m: NDArray[np.float64],
+    avoidance_enabled: NDArray[np.bool_],
+    filter_gain: NDArray[np.float64],
+    filter_max_step_rad: NDArray[np.float64],
+    orbit_radius_m: NDArray[np.float64],
+    obstacle_north_m: NDArray[np.float64],
+    obstacle_east_m: NDArray[np.float64],
+    obstacle_radius_m: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    control_dt_s: float,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+]:
+    """:func:`control_update` for every vehicle, one compiled loop over the scalar laws."""
+    n = x.shape[0]
+    new_controls = np.empty((n, 4))
+    new_integral = np.empty((n, 4))
+    heading = np.empty(n)
+    offset = np.empty(n)
+    port = np.empty(n)
+    starboard = np.empty(n)
+    error = np.empty(4)
+    rate = np.empty(4)
+    for i in range(n):
+        north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
+        if obstacle_radius_m.shape[0]:
+            port[i], starboard[i] = proximity_kernel(
+                north,
+                east,
+                psi,
+                obstacle_north_m,
+                obstacle_east_m,
+                obstacle_radius_m,
+                proximity_range_m[i],
+            )
+            offset[i] = offset_kernel(port[i], starboard[i]) * avoidance_enabled[i]
+        else:
+            port[i], starboard[i] = port_range_m[i], starboard_range_m[i]
+            offset[i] = heading_offset_rad[i]
+        if orbiting[i]:
+            command = orbit_kernel(
+                north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
+            )
+        else:
+            command = los_kernel(north, east, target_north_m[i], target_east_m[i])
+        heading[i] = smooth_kernel(
+            heading_command_rad[i],
+            command + offset[i],
+            filter_gain[i],
+            filter_max_step_rad[i],
+        )
+        error[0] = target_altitude_m[i] + position_ned_m[i, 2]
+        error[1] = -x[i, _U]
+        error[2] = -x[i, _V]
+        error[3] = wrap_pi(heading[i] - psi)
+        # Rates for the derivative terms, as the IMU and air data would give them:
+        # rows u, v and psi of x_dot = A x + B c with the controls held so far.
+        rate[0] = -velocity_ned_mps[i, 2]
+        rate[1] = a[_U] @ x[i] + b[_U] @ controls[i]
+        rate[2] = a[_V] @ x[i] + b[_V] @ controls[i]
+        rate[3] = a[_PSI] @ x[i] + b[_PSI] @ controls[i]
+        for k in range(4):
+            new_controls[i, k], new_integral[i, k] = pid_kernel(
+                kp[i, k],
+                ki[i, k],
+                kd[i, k],
+                limit_rad[i, k],
+                DIRECTION[k],
+                integral[i, k],
+                error[k],
+                rate[k],
+                control_dt_s,
+            )
+    return new_controls, new_integral, heading, offset, port, starboard
 
 
 def advance(
@@ -589,7 +702,7 @@ class Fleet:
         x = st.x
         body = x[:, S.U : S.W + 1] + np.array([model.trim_u_mps, 0.0, model.trim_w_mps])
         attitude = x[:, S.PHI : S.PSI + 1] + model.trim_attitude_rad
-        attitude[:, 2] = wrap_pi(attitude[:, 2])
+        attitude[:, 2] = wrap_pi_array(attitude[:, 2])
         return FleetSnapshot(
             time_s=st.time_s,
             position_ned_m=st.position_ned_m,

@@ -1,0 +1,34 @@
+"""Compilation of the vehicle code's scalar kernels (numba).
+
+The simulator's equations are written once, as plain scalar functions of
+floats (``math`` only). :func:`kernel` compiles one for use inside other
+compiled code (the fleet step loops over vehicles calling them), and
+:func:`ufunc` compiles the same function into a numpy ufunc for the array
+API, so the per-vehicle step and the public vectorised functions share one
+definition. Compiled code is cached on disk (``cache=True``): only the first
+import on a machine pays the compile time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numba
+
+
+def kernel(fn: Callable[..., Any]) -> Any:
+    """`fn` compiled in nopython mode, callable from Python and from other kernels."""
+    return numba.njit(cache=True, fastmath=False)(fn)
+
+
+def ufunc(signature: str, fn: Callable[..., Any]) -> Any:
+    """`fn` (a scalar function) compiled into a broadcasting numpy ufunc of `signature`."""
+    return numba.vectorize([signature], cache=True)(fn)
+
+
+@kernel
+def wrap_pi(angle_rad: float) -> float:
+    """One angle wrapped to [-pi, pi), as :func:`geometry.angles.wrap_pi` does for arrays."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
