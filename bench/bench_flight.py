@@ -4,10 +4,11 @@ Flies 4 and 1000 Pumas on routes past obstacles and prints the real-time
 factor next to a bare baseline run in the same process: nothing but
 ``x = Ad x + Bd u`` for the same vehicles over the same simulated time, once
 per physics step (50 Hz, what the simulator integrates) and once per control
-step (5 Hz, one matrix step per sim step). The ratio is the cost of control,
+step (5 Hz by default, one matrix step per sim step). The ratio is the cost of control,
 guidance, sensing and the Euler transformation on top of bare matrix steps.
 
-Run: ``python bench/bench_flight.py`` (``--quick`` for a short smoke run).
+Run: ``python bench/bench_flight.py`` (``--quick`` for a short smoke run,
+``--control-hz 10`` to time another control rate).
 """
 
 from __future__ import annotations
@@ -83,8 +84,19 @@ def time_baseline(dm: DiscreteModel, n: int, sim_s: float, per_physics_step: boo
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument(
+        "--control-hz",
+        type=float,
+        default=1.0 / DEFAULT_CONTROL_DT_S,
+        help="control rate (default the simulator's); physics stays at 50 Hz or this if faster",
+    )
     args = parser.parse_args()
-    dm = discretise(puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS)
+    control_dt_s = 1.0 / args.control_hz
+    physics_hz = 1.0 / (DEFAULT_CONTROL_DT_S / DEFAULT_PHYSICS_SUBSTEPS)
+    substeps = max(1, round(control_dt_s * physics_hz))
+    dm = discretise(puma_model(load_puma_tables()), control_dt_s, substeps)
+    # Compile (or load from the cache) before timing.
+    make_fleet(dm, 1).step()
     cases = [(4, 600.0, 2000.0), (1000, 60.0, 50.0)]
     print(
         f"control {1 / dm.control_dt_s:.0f} Hz, physics {1 / dm.physics_dt_s:.0f} Hz, "
@@ -92,7 +104,7 @@ def main() -> None:
     )
     print(
         f"{'vehicles':>8} {'sim s':>6} {'RTF':>9} {'target':>7} "
-        f"{'bare 50Hz':>10} {'ratio':>6} {'bare 5Hz':>10} {'ratio':>6}"
+        f"{'bare phys':>10} {'ratio':>6} {'bare ctrl':>10} {'ratio':>6}"
     )
     for n, sim_s, target in cases:
         if args.quick:

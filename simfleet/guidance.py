@@ -69,10 +69,24 @@ def within_acceptance(
     acceptance_radius_m: ArrayLike,
 ) -> NDArray[np.bool_]:
     """True where the horizontal distance to the target is inside the acceptance radius."""
-    d_north = np.asarray(target_north_m, dtype=np.float64) - np.asarray(north_m)
-    d_east = np.asarray(target_east_m, dtype=np.float64) - np.asarray(east_m)
-    r = np.asarray(acceptance_radius_m, dtype=np.float64)
-    return np.asarray(d_north * d_north + d_east * d_east < r * r)
+    return np.asarray(
+        _within_ufunc(north_m, east_m, target_north_m, target_east_m, acceptance_radius_m)
+    )
+
+
+def _within(
+    north_m: float,
+    east_m: float,
+    target_north_m: float,
+    target_east_m: float,
+    acceptance_radius_m: float,
+) -> bool:
+    d_north = target_north_m - north_m
+    d_east = target_east_m - east_m
+    return d_north * d_north + d_east * d_east < acceptance_radius_m * acceptance_radius_m
+
+
+_within_ufunc = ufunc("boolean(float64, float64, float64, float64, float64)", _within)
 
 
 def orbit_heading_rad(

@@ -20,12 +20,16 @@ import numba
 
 def kernel(fn: Callable[..., Any]) -> Any:
     """`fn` compiled in nopython mode, callable from Python and from other kernels."""
-    return numba.njit(cache=True, fastmath=False)(fn)
+    return numba.njit(cache=True)(fn)
 
 
 def ufunc(signature: str, fn: Callable[..., Any]) -> Any:
-    """`fn` (a scalar function) compiled into a broadcasting numpy ufunc of `signature`."""
-    return numba.vectorize([signature], cache=True)(fn)
+    """`fn` (a scalar function) compiled into a broadcasting numpy ufunc of `signature`.
+
+    The plain numpy ufunc, not numba's dynamic wrapper: its call costs a
+    microsecond less, which is much of a 4-vehicle fleet's step.
+    """
+    return numba.vectorize([signature], cache=True)(fn).ufunc
 
 
 @kernel

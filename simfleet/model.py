@@ -20,6 +20,7 @@ any heading), so psi is the absolute heading, not a small perturbation.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -103,6 +104,14 @@ class LinearModel:
     def trim_attitude_rad(self) -> NDArray[np.float64]:
         """Trim (phi, theta, psi) to add to the perturbation attitudes; psi is absolute."""
         return np.array([self.trim_phi_rad, self.trim_theta_rad, 0.0])
+
+    @functools.cached_property
+    def trim_vector(self) -> NDArray[np.float64]:
+        """(U_E, W_E, phi_e, theta_e), what the kernels add to the perturbation states.
+
+        Cached: built once, not on every step.
+        """
+        return np.array([self.trim_u_mps, self.trim_w_mps, self.trim_phi_rad, self.trim_theta_rad])
 
 
 def interpolate_table(data: HelisimData, speed_kt: float) -> HelisimTable:
@@ -264,7 +273,7 @@ _ned_velocity_kernel = kernel(_ned_velocity)
 def ned_velocity_row(
     x: NDArray[np.float64], trim: NDArray[np.float64]
 ) -> tuple[float, float, float]:
-    """Euler transformation of one 9-state row; `trim` is :func:`trim_vector`."""
+    """Euler transformation of one 9-state row; `trim` is :attr:`LinearModel.trim_vector`."""
     return _ned_velocity_kernel(
         x[_U] + trim[0],
         x[_V],
@@ -273,11 +282,6 @@ def ned_velocity_row(
         x[_THETA] + trim[3],
         x[_PSI],
     )
-
-
-def trim_vector(model: LinearModel) -> NDArray[np.float64]:
-    """(U_E, W_E, phi_e, theta_e), the trim the kernels add to the perturbation states."""
-    return np.array([model.trim_u_mps, model.trim_w_mps, model.trim_phi_rad, model.trim_theta_rad])
 
 
 @kernel
@@ -304,7 +308,7 @@ def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.f
         Ground velocity north, east, down, m/s (still air).
     """
     rows = np.ascontiguousarray(np.reshape(x, (-1, 9)), dtype=np.float64)
-    out: NDArray[np.float64] = _ned_velocity_rows(rows, trim_vector(model))
+    out: NDArray[np.float64] = _ned_velocity_rows(rows, model.trim_vector)
     return out.reshape((*np.shape(x)[:-1], 3))
 
 
@@ -357,7 +361,7 @@ def propagate(
         dm.phi_sub,
         dm.gamma_sub,
         dm.physics_dt_s,
-        trim_vector(dm.model),
+        dm.model.trim_vector,
     )
     return Propagation(x=x_end, displacement_ned_m=displacement, velocity_ned_mps=velocity)
 

@@ -14,6 +14,7 @@ turns state into telemetry snapshots. Vehicles are indexed from 0.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -208,7 +209,7 @@ def control_update(
     obstacles = world.obstacles
     centre_n, centre_e = obstacles.centres_at(state.time_s)
     gains = config.gains
-    controls, integral, heading, offset, port, starboard = _control_rows(
+    controls, integral, heading, offset, port, starboard, any_alert = _control_rows(
         state.x,
         state.position_ned_m,
         state.velocity_ned_mps,
@@ -238,7 +239,9 @@ def control_update(
         dm.model.b,
         dm.control_dt_s,
     )
-    reading = ProximityReading.of(port, starboard) if obstacles.radius_m.size else state.proximity
+    reading = (
+        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
+    )
     return FleetState(
         time_s=state.time_s,
         x=state.x,
@@ -289,6 +292,7 @@ def _control_rows(
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
+    bool,
 ]:
     """:func:`control_update` for every vehicle, one compiled loop over the scalar laws."""
     n = x.shape[0]
@@ -300,6 +304,7 @@ def _control_rows(
     starboard = np.empty(n)
     error = np.empty(4)
     rate = np.empty(4)
+    any_alert = False
     for i in range(n):
         north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
         if obstacle_radius_m.shape[0]:
@@ -350,7 +355,8 @@ def _control_rows(
                 rate[k],
                 control_dt_s,
             )
-    return new_controls, new_integral, heading, offset, port, starboard
+        any_alert |= min(port[i], starboard[i]) < math.inf
+    return new_controls, new_integral, heading, offset, port, starboard, any_alert
 
 
 def advance(

@@ -1,4 +1,4 @@
-"""The fleet simulation: against a continuous-time integration, routes, events, telemetry."""
+"""The fleet simulation: against continuous-time integrations, routes, events, telemetry."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from simfleet.guidance import Waypoint
-from simfleet.model import S, discretise, ned_velocity_mps, puma_model
+from geometry.angles import wrap_pi
+from simfleet.flight_control import DIRECTION, pack_gains
+from simfleet.guidance import Waypoint, los_heading_rad
+from simfleet.model import LinearModel, S, discretise, ned_velocity_mps, puma_model
 from simfleet.puma_data import load_puma_tables
 from simfleet.sim import (
     DEFAULT_CONTROL_DT_S,
@@ -36,20 +38,21 @@ def dm():
     )
 
 
-def test_discrete_closed_loop_stays_within_1_m_of_a_continuous_time_integration(dm) -> None:
-    """60 s with a 90-degree turn: the simulator's ZOH + substep integration against
-    solve_ivp on the continuous equations (x' = A x + B c and the Euler
-    transformation) flown by the same sampled controller, each loop closed on
-    its own trajectory."""
+def plant_rhs(model: LinearModel, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The continuous plant: x' = A x + B c, then position' = the Euler transformation."""
+    return np.concatenate((model.a @ x + model.b @ c, ned_velocity_mps(model, x)))
+
+
+def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant(dm) -> None:
+    """The default physics step (ZOH, 10 substeps, trapezoidal position) against
+    solve_ivp on the continuous plant, both flown by the same 5 Hz sampled
+    controller, each loop closed on its own trajectory over a 60 s, 90 deg turn:
+    isolates the integration error from the controller's sampling."""
     model = dm.model
     cfg = pack_config([VehicleConfig()], dm.control_dt_s)
     world = World()
     steering = Steering(np.array([0.0]), np.array([1e6]), np.array([ALT_M]), np.array([False]))
     start = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
-
-    def rhs(_t: float, y: np.ndarray, c: np.ndarray) -> np.ndarray:
-        x = y[:9]
-        return np.concatenate((model.a @ x + model.b @ c, ned_velocity_mps(model, x)))
 
     discrete: FleetState = start
     continuous: FleetState = start
@@ -59,7 +62,12 @@ def test_discrete_closed_loop_stays_within_1_m_of_a_continuous_time_integration(
         commanded = control_update(dm, cfg, world, continuous, steering)
         y0 = np.concatenate((commanded.x[0], commanded.position_ned_m[0]))
         sol = solve_ivp(
-            rhs, (0.0, dm.control_dt_s), y0, args=(commanded.controls[0],), rtol=1e-10, atol=1e-10
+            lambda _t, y, c: plant_rhs(model, y[:9], c),
+            (0.0, dm.control_dt_s),
+            y0,
+            args=(commanded.controls[0],),
+            rtol=1e-10,
+            atol=1e-10,
         )
         y = sol.y[:, -1]
         x = y[None, :9]
@@ -77,7 +85,89 @@ def test_discrete_closed_loop_stays_within_1_m_of_a_continuous_time_integration(
         gap = np.linalg.norm(discrete.position_ned_m - continuous.position_ned_m)
         worst_m = max(worst_m, float(gap))
     assert math.degrees(continuous.x[0, S.PSI]) == pytest.approx(90.0, abs=3.0)  # turned
-    assert worst_m < 1.0
+    assert worst_m < 1e-3
+
+
+@pytest.fixture(scope="module")
+def continuous_turn():
+    """The whole closed loop in continuous time, 60 s, a 90 deg turn: solve_ivp on
+    plant + controllers, dense output. ODE states: x (9), NED position (3), the four
+    PID integrators and the heading filter. The four loops are the discrete ones'
+    equations with dt -> 0: same gains, same output limits, the same conditional
+    anti-windup, derivative on the measured rate (x' = A x + B c, solved together
+    with c since c depends on it), and the heading filter's first-order lag
+    h' = wrap(command - h) / tau limited to the same turn rate."""
+    model = puma_model(load_puma_tables())
+    cfg = VehicleConfig()
+    gains = pack_gains([cfg.gains])
+    kp, ki, kd, limit = gains.kp[0], gains.ki[0], gains.kd[0], gains.limit_rad[0]
+    tau_s, turn_rate_radps = cfg.heading_filter.time_constant_s, cfg.heading_filter.rate_limit_radps
+    rate_rows = [S.U, S.V, S.PSI]  # the loops whose measured rate is a row of x'
+    # The derivative terms close an algebraic loop: raw = q - coupling @ clip(raw).
+    coupling = np.zeros((4, 4))
+    coupling[1:] = kd[1:, None] * model.b[rate_rows] * DIRECTION
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        x, pos, integral, heading = y[:9], y[9:12], y[12:16], y[16]
+        vel = ned_velocity_mps(model, x)
+        error = np.array([ALT_M + pos[2], -x[S.U], -x[S.V], float(wrap_pi(heading - x[S.PSI]))])
+        rate_without_c = np.concatenate(([-vel[2]], (model.a @ x)[rate_rows]))
+        q = kp * error + ki * integral - kd * rate_without_c
+        raw = np.linalg.solve(np.eye(4) + coupling, q)  # exact while unsaturated
+        for _ in range(50):
+            new = q - coupling @ np.clip(raw, -limit, limit)
+            if np.array_equal(new, raw):
+                break
+            raw = new
+        out = np.clip(raw, -limit, limit)
+        hold = (out != raw) & (error * raw > 0.0)
+        command = float(los_heading_rad(pos[0], pos[1], 0.0, 1e6))
+        heading_rate = np.clip(
+            wrap_pi(command - heading) / tau_s, -turn_rate_radps, turn_rate_radps
+        )
+        return np.concatenate((plant_rhs(model, x, DIRECTION * out), error * ~hold, [heading_rate]))
+
+    y0 = np.zeros(17)
+    y0[11] = -ALT_M
+    return solve_ivp(rhs, (0.0, 60.0), y0, rtol=1e-9, atol=1e-9, dense_output=True)
+
+
+def worst_gap_to_continuous_m(continuous_turn, control_hz: float) -> float:
+    """Largest distance, metres, between the simulator and the continuous closed loop."""
+    control_dt_s = 1.0 / control_hz
+    substeps = max(1, round(control_dt_s * 50.0))  # physics at 50 Hz or the control rate
+    dm = discretise(puma_model(load_puma_tables()), control_dt_s, substeps)
+    cfg = pack_config([VehicleConfig()], control_dt_s)
+    steering = Steering(np.array([0.0]), np.array([1e6]), np.array([ALT_M]), np.array([False]))
+    state = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
+    worst_m = 0.0
+    for _ in range(round(60.0 * control_hz)):
+        state = advance(dm, control_update(dm, cfg, World(), state, steering))
+        truth = continuous_turn.sol(state.time_s)[9:12]
+        worst_m = max(worst_m, float(np.linalg.norm(state.position_ned_m[0] - truth)))
+    assert math.degrees(state.x[0, S.PSI]) == pytest.approx(90.0, abs=3.0)  # it turned
+    return worst_m
+
+
+def test_closed_loop_at_100_hz_control_stays_within_1_m_of_the_continuous_closed_loop(
+    continuous_turn,
+) -> None:
+    """The issue's criterion: discrete plant and controllers within 1 m of their
+    continuous-time integration over a 60 s manoeuvre with a 90 deg turn."""
+    assert worst_gap_to_continuous_m(continuous_turn, 100.0) < 1.0
+
+
+def test_the_gap_to_the_continuous_closed_loop_is_the_control_sampling_first_order(
+    continuous_turn,
+) -> None:
+    """At the default 5 Hz the sampled controllers lag the continuous ones by
+    about one control period (the held controls and the held heading command
+    each add half a period), which is 12 m of track after a 90 deg turn at
+    42 m/s; the gap halves with the period, so it is sampling, not integration."""
+    at_5_hz = worst_gap_to_continuous_m(continuous_turn, 5.0)
+    at_10_hz = worst_gap_to_continuous_m(continuous_turn, 10.0)
+    assert 10.0 < at_5_hz < 14.0
+    assert at_10_hz == pytest.approx(at_5_hz / 2.0, rel=0.05)
 
 
 def make_fleet(dm, n: int = 2, world: World | None = None, gust_mps: float = 0.0, seed: int = 1):
