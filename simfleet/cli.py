@@ -8,52 +8,24 @@ code it drives never sees a file or a mission object.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
+from protocol.links.udp import parse_host_port
 from protocol.mission_file import Mission, MissionFileError, load_mission
+from simfleet.fleet_host import FleetHost
 from simfleet.flight import Flight, fly_routes
 from simfleet.guidance import Waypoint
-from simfleet.model import discretise, puma_model
 from simfleet.plot import plot_tracks
-from simfleet.puma_data import load_puma_tables
-from simfleet.sim import (
-    DEFAULT_CONTROL_DT_S,
-    DEFAULT_PHYSICS_SUBSTEPS,
-    Fleet,
-    StartPose,
-    VehicleConfig,
-)
+from simfleet.runtime import UpOptions, run_up
+from simfleet.scenario import make_fleet, start_pose, world_of
+from simfleet.sim import VehicleConfig
 from simfleet.track_io import write_track_csv
-from simfleet.world import Obstacles, Targets, World
 
 
 class UsageError(Exception):
     """A user error: reported on one line, exit status 2."""
-
-
-def world_of(mission: Mission) -> World:
-    """The simulator's world from a mission's ``world:`` section."""
-    targets = mission.world.targets
-    obstacles = mission.world.obstacles
-    return World(
-        targets=Targets(
-            north_m=np.array([t.north_m for t in targets], dtype=np.float64),
-            east_m=np.array([t.east_m for t in targets], dtype=np.float64),
-            radius_m=np.array([t.radius_m for t in targets], dtype=np.float64),
-        ),
-        obstacles=Obstacles(
-            north_m=np.array([o.north_m for o in obstacles], dtype=np.float64),
-            east_m=np.array([o.east_m for o in obstacles], dtype=np.float64),
-            radius_m=np.array([o.radius_m for o in obstacles], dtype=np.float64),
-            velocity_north_mps=np.array([o.velocity_north_mps for o in obstacles]),
-            velocity_east_mps=np.array([o.velocity_east_mps for o in obstacles]),
-        ),
-    )
 
 
 def scripted_routes(mission: Mission) -> dict[int, tuple[Waypoint, ...]]:
@@ -68,34 +40,19 @@ def scripted_routes(mission: Mission) -> dict[int, tuple[Waypoint, ...]]:
     return routes
 
 
-def start_pose(mission: Mission, sysid: int, first: Waypoint) -> StartPose:
-    """Vehicle `sysid` starts at the swarm entry, spaced east, heading for its first waypoint."""
-    north = mission.swarm.entry.north_m
-    east = mission.swarm.entry.east_m + (sysid - 1) * mission.swarm.spacing_m
-    psi = math.atan2(first.east_m - east, first.north_m - north)
-    return StartPose(north_m=north, east_m=east, altitude_m=mission.altitude_m, psi_rad=psi)
-
-
 def fly_mission(
     mission: Mission, avoidance: bool, gust_mps: float, time_limit_s: float, quiet: bool
 ) -> tuple[Flight, list[int], VehicleConfig]:
     """Fly a mission's scripted routes headless; returns the flight and its sysids in order."""
     routes = scripted_routes(mission)
     sysids = list(routes)
-    config = VehicleConfig(
-        acceptance_radius_m=mission.search.acceptance_radius_m,
-        scan_radius_m=mission.search.scan_radius_m,
-        avoidance_enabled=avoidance,
-    )
-    dm = discretise(puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS)
-    fleet = Fleet(
-        dm,
-        world_of(mission),
-        [start_pose(mission, s, routes[s][0]) for s in sysids],
-        config,
-        np.random.default_rng(mission.search.seed),
+    fleet = make_fleet(
+        mission,
+        [start_pose(mission, s, (routes[s][0].north_m, routes[s][0].east_m)) for s in sysids],
+        avoidance=avoidance,
         gust_mps=gust_mps,
     )
+    config = fleet.config(0)
     for vehicle, sysid in enumerate(sysids):
         fleet.set_route(vehicle, routes[sysid])
     label = "with" if avoidance else "without"
@@ -185,7 +142,71 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument("--quiet", action="store_true", help="no progress messages")
     fly.set_defaults(run=_fly)
+
+    up = commands.add_parser(
+        "up",
+        help="run the fleet as MAVLink 2 systems on UDP until interrupted",
+        description=(
+            "Run N simulated Pumas in the mission's world, each a MAVLink 2 system "
+            "(system id i, component 1) listening on UDP base_port + i and answering every "
+            "peer it hears from; telemetry also goes to each --out. Any MAVLink tool can "
+            "connect, e.g. `mavproxy.py --master udpout:127.0.0.1:14601`."
+        ),
+    )
+    up.add_argument("--mission", metavar="FILE", required=True, help="mission file (YAML)")
+    up.add_argument("--n", type=int, metavar="N", help="vehicles (default: the mission's swarm)")
+    up.add_argument(
+        "--speedup", type=float, default=1.0, metavar="K", help="simulated s per wall s (1)"
+    )
+    up.add_argument("--base-port", type=int, default=14600, metavar="P", help="default 14600")
+    up.add_argument(
+        "--bind", default="127.0.0.1", metavar="HOST", help="address to listen on (127.0.0.1)"
+    )
+    up.add_argument(
+        "--out",
+        action="append",
+        metavar="HOST:PORT",
+        help="also send to this address (repeatable; default 127.0.0.1:14550)",
+    )
+    up.add_argument("--seed", type=int, metavar="S", help="run seed (default: the mission's)")
+    up.add_argument("--truth-out", metavar="FILE", help="write truth.json here on exit")
+    up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
+    up.set_defaults(run=_up)
     return parser
+
+
+def _up(args: argparse.Namespace) -> int:
+    try:
+        mission = load_mission(args.mission)
+    except MissionFileError as exc:
+        raise UsageError(str(exc)) from None
+    if args.n is not None and not 1 <= args.n <= 250:
+        raise UsageError(f"--n: must be between 1 and 250, got {args.n}")
+    if not args.speedup > 0:
+        raise UsageError(f"--speedup: must be positive, got {args.speedup}")
+    if not 0 < args.base_port <= 65535 - (args.n or mission.swarm.size):
+        raise UsageError(f"--base-port: out of range: {args.base_port}")
+    outputs = []
+    for text in args.out or ["127.0.0.1:14550"]:
+        try:
+            outputs.append(parse_host_port(text))
+        except ValueError as exc:
+            raise UsageError(f"--out {text}: {exc}") from None
+    host = FleetHost(mission, args.n, args.seed)
+    options = UpOptions(
+        speedup=args.speedup,
+        bind_host=args.bind,
+        base_port=args.base_port,
+        outputs=tuple(outputs),
+        truth_out=Path(args.truth_out) if args.truth_out else None,
+        quiet=args.quiet,
+    )
+    try:
+        return run_up(host, options)
+    except OSError as exc:
+        raise UsageError(
+            f"cannot open UDP {args.bind}:{args.base_port}+i: {exc.strerror}"
+        ) from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,121 @@
+"""N MAVLink vehicles around one simulated fleet, stepped to a given time.
+
+The host owns the :class:`~simfleet.sim.Fleet` and one
+:class:`~simfleet.vehicle.MavlinkVehicle` per vehicle; it steps the
+simulation in control periods up to the time it is asked for and hands
+each vehicle its new state and the route items it reached. It also keeps
+the truth the ground station never sees (``truth.json``): the true targets
+and each vehicle's closest approach to each obstacle. No sockets, no
+clock: the UDP runtime and the lockstep runner both drive it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from protocol.mission_file import Mission
+from simfleet.scenario import area_centre, make_fleet, start_pose, true_targets, world_of
+from simfleet.vehicle import MavlinkVehicle, VehicleSite
+
+#: Steps are taken while the next one ends within this of the requested time.
+_EPSILON_S = 1e-9
+
+
+class FleetHost:
+    """The simulated fleet of a mission, as ``size`` MAVLink systems 1..size.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (world included).
+    size : int, optional
+        Number of vehicles (default: the mission's swarm size).
+    seed : int, optional
+        Run seed (default: the mission's); draws random targets and turbulence.
+    """
+
+    def __init__(self, mission: Mission, size: int | None = None, seed: int | None = None) -> None:
+        self.mission = mission
+        self.seed = mission.search.seed if seed is None else seed
+        n = mission.swarm.size if size is None else size
+        centre = area_centre(mission)
+        self.fleet = make_fleet(
+            mission, [start_pose(mission, s, centre) for s in range(1, n + 1)], seed=self.seed
+        )
+        site = VehicleSite(mission.origin, mission.altitude_m)
+        self.vehicles = [MavlinkVehicle(self.fleet, i, site) for i in range(n)]
+        self._obstacles = world_of(mission, self.seed).obstacles
+        self._clearance_m = np.full((n, len(self._obstacles.radius_m)), np.inf)
+        self._record_clearance()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time, seconds."""
+        return self.fleet.time_s
+
+    @property
+    def control_dt_s(self) -> float:
+        return self.fleet.control_dt_s
+
+    def step(self) -> None:
+        """One control period for every vehicle."""
+        reached = self.fleet.step()
+        by_vehicle: dict[int, list[int]] = {}
+        for event in reached:
+            by_vehicle.setdefault(event.vehicle, []).append(event.index)
+        snapshot = self.fleet.snapshot()
+        for i, vehicle in enumerate(self.vehicles):
+            vehicle.after_step(snapshot.vehicle(i, None), by_vehicle.get(i, []))
+        self._record_clearance()
+
+    def advance_to(self, time_s: float) -> int:
+        """Step while the next step ends by ``time_s``; returns the steps taken."""
+        steps = 0
+        dt = self.fleet.control_dt_s
+        while self.fleet.time_s + dt <= time_s + _EPSILON_S:
+            self.step()
+            steps += 1
+        return steps
+
+    def _record_clearance(self) -> None:
+        if not self._clearance_m.size:
+            return
+        north, east = self._obstacles.centres_at(self.fleet.time_s)
+        pos = self.fleet.state.position_ned_m
+        gap = np.hypot(pos[:, :1] - north[None, :], pos[:, 1:2] - east[None, :])
+        np.minimum(
+            self._clearance_m, gap - self._obstacles.radius_m[None, :], out=self._clearance_m
+        )
+
+    def truth(self) -> dict[str, Any]:
+        """The content of ``truth.json`` (see DESIGN.md)."""
+        per_vehicle = {
+            str(i + 1): round(float(row.min()), 2) if row.size else None
+            for i, row in enumerate(self._clearance_m)
+        }
+        return {
+            "mission": self.mission.name,
+            "seed": self.seed,
+            "sim_time_s": round(self.fleet.time_s, 3),
+            "targets": [
+                {"north_m": t.north_m, "east_m": t.east_m, "radius_m": t.radius_m}
+                for t in true_targets(self.mission, self.seed)
+            ],
+            "obstacles": [
+                {
+                    "north_m": o.north_m,
+                    "east_m": o.east_m,
+                    "radius_m": o.radius_m,
+                    "velocity_north_mps": o.velocity_north_mps,
+                    "velocity_east_mps": o.velocity_east_mps,
+                }
+                for o in self.mission.world.obstacles
+            ],
+            "min_obstacle_clearance_m": per_vehicle,
+            "obstacle_clearance_m": {
+                str(i + 1): [round(float(c), 2) for c in row]
+                for i, row in enumerate(self._clearance_m)
+            },
+        }

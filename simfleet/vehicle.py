@@ -1,0 +1,352 @@
+"""One simulated Puma as a MAVLink 2 system: the thin shell around the pure core.
+
+A :class:`MavlinkVehicle` is a :class:`~protocol.node.Node` (system ``i``,
+component 1, the autopilot) hosting the protocol package's microservices:
+heartbeat (``MAV_TYPE_HELICOPTER``, ``MAV_AUTOPILOT_GENERIC``), commands,
+parameters, mission transfer and a telemetry scheduler. It reads the
+simulated vehicle through the :class:`~simfleet.sim.Fleet` that hosts it and
+hands mission changes back to it; it owns no socket and no clock, so the
+same vehicle runs over UDP and in lockstep. Its ``now_s`` is simulated time
+(``time_boot_ms`` is simulated time since the fleet started).
+
+Waypoint altitudes are held near the trim altitude: the linear model is
+valid only for small perturbations, so an item's altitude is clamped to
+within ``ALTITUDE_BAND_M`` of the mission altitude (a MAVSDK example's 10 m
+would otherwise send a 1228 m Puma into the ground).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+from geometry.frames import GeoOrigin
+from protocol.commands import AutopilotInfo, CommandServer
+from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.heartbeat import HeartbeatEmitter
+from protocol.mission_items import MissionItem
+from protocol.mission_server import CurrentChanged, MissionCleared, MissionReplaced, MissionServer
+from protocol.node import Node
+from protocol.params import ParamServer, ParamStore
+from protocol.streams import StreamScheduler
+from simfleet.flight_control import PidGains
+from simfleet.guidance import Waypoint
+from simfleet.sim import Fleet, Telemetry, VehicleConfig
+
+m = mavlink
+
+#: Waypoint altitudes are clamped to the mission altitude +- this (metres).
+ALTITUDE_BAND_M = 100.0
+
+#: Default telemetry rates (Hz), the fleet issue's list.
+DEFAULT_RATES_HZ: dict[int, float] = {
+    m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
+    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 10.0,
+    m.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    m.MAVLINK_MSG_ID_VFR_HUD: 10.0,
+    m.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    m.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+    m.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    m.MAVLINK_MSG_ID_PRIMARY_SENSOR: 5.0,
+    m.MAVLINK_MSG_ID_PROXIMITY_STATE: 5.0,
+    m.MAVLINK_MSG_ID_DISTANCE_SENSOR: 5.0,
+}
+
+#: The two forward sensors as DISTANCE_SENSOR ids and orientations: the port
+#: sector spans -60..0 deg off the nose, starboard 0..60 deg, nearest 45-deg step.
+_DISTANCE_SENSORS = (
+    (0, m.MAV_SENSOR_ROTATION_YAW_315),
+    (1, m.MAV_SENSOR_ROTATION_YAW_45),
+)
+
+
+_ConfigChange = Callable[[VehicleConfig, float], VehicleConfig]
+
+
+@dataclass(frozen=True)
+class VehicleSite:
+    """Where the vehicle's frame is: the mission origin (home) and cruise altitude."""
+
+    origin: GeoOrigin
+    altitude_m: float
+
+
+class _Telemetry(StreamScheduler):
+    """The stream scheduler, building (possibly several) messages per due id."""
+
+    def __init__(self, build_all: Callable[[int, float], Iterator[MAVLinkMessage]]) -> None:
+        super().__init__(DEFAULT_RATES_HZ)
+        self._build_all = build_all
+
+    def handle_timer(self, now_s: float) -> None:
+        for msg_id in self.due(now_s):
+            for msg in self._build_all(msg_id, now_s):
+                self._send(msg)
+
+    def send_now(self, msg_id: int, now_s: float) -> None:
+        """Send ``msg_id`` at once, off schedule (an alert changed)."""
+        if self.rate_hz(msg_id) > 0:
+            for msg in self._build_all(msg_id, now_s):
+                self._send(msg)
+
+
+class MavlinkVehicle(Node):
+    """Vehicle ``index`` of ``fleet`` as MAVLink system ``index + 1``.
+
+    Parameters
+    ----------
+    fleet : Fleet
+        The simulation hosting the vehicle; :meth:`after_step` must be
+        called after each of its steps with the step's results.
+    index : int
+        The vehicle's index in the fleet (0-based).
+    site : VehicleSite
+        Mission origin and cruise altitude.
+    """
+
+    def __init__(self, fleet: Fleet, index: int, site: VehicleSite) -> None:
+        self.fleet = fleet
+        self.index = index
+        self.site = site
+        system_id = index + 1
+        self.heartbeat = HeartbeatEmitter(
+            m.MAV_TYPE_HELICOPTER,
+            m.MAV_AUTOPILOT_GENERIC,
+            m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | m.MAV_MODE_FLAG_AUTO_ENABLED
+            | m.MAV_MODE_FLAG_SAFETY_ARMED,
+            0,
+            m.MAV_STATE_ACTIVE,
+        )
+        self.mission = MissionServer(system_id, 1, current_interval_s=None)
+        self.telemetry_streams = _Telemetry(self._build)
+        self.params = ParamStore()
+        self._declare_params()
+        self.commands = CommandServer(
+            AutopilotInfo(uid=system_id),
+            streams=self.telemetry_streams,
+            set_mission_current=self.mission.do_set_mission_current,
+            providers={m.MAVLINK_MSG_ID_HOME_POSITION: lambda _req, _now: self._home()},
+        )
+        super().__init__(
+            system_id,
+            1,
+            [
+                self.heartbeat,
+                self.commands,
+                ParamServer(self.params),
+                self.mission,
+                self.telemetry_streams,
+            ],
+        )
+        self._state: Telemetry = fleet.telemetry(index)
+        self._alerts = (False, False)
+
+    # -- the simulation's side -------------------------------------------------------
+    def after_step(self, state: Telemetry, reached: list[int]) -> None:
+        """Take the vehicle's state after a fleet step and the route items it reached."""
+        self._state = state
+        now_s = state.time_s
+        self.now_s = now_s
+        for seq in reached:
+            self.mission.item_reached(seq)
+            if seq + 1 < len(self.mission.items):
+                self.mission.set_current(seq + 1)
+            else:
+                self.mission.set_mission_state(m.MISSION_STATE_COMPLETE)
+        alerts = (state.proximity.port_alert, state.proximity.starboard_alert)
+        if alerts != self._alerts:
+            self._alerts = alerts
+            self.telemetry_streams.send_now(m.MAVLINK_MSG_ID_PROXIMITY_STATE, now_s)
+            self.telemetry_streams.send_now(m.MAVLINK_MSG_ID_DISTANCE_SENSOR, now_s)
+        self._apply_mission_events()
+
+    def _apply_mission_events(self) -> None:
+        for event in self.mission.take_events():
+            if isinstance(event, MissionReplaced):
+                route = [self._waypoint(item) for item in event.items]
+                self.fleet.set_route(self.index, route, event.current)
+                self.mission.set_mission_state(m.MISSION_STATE_ACTIVE)
+            elif isinstance(event, MissionCleared):
+                self.fleet.set_route(self.index, [], 0)
+            elif isinstance(event, CurrentChanged):
+                self.fleet.set_current(self.index, event.seq)
+                self.mission.set_mission_state(m.MISSION_STATE_ACTIVE)
+
+    def receive_datagram(self, data: bytes, addr: tuple[str, int] | None, now_s: float) -> None:
+        super().receive_datagram(data, addr, now_s)
+        # A mission change takes effect before the next step, as on a real autopilot.
+        self._apply_mission_events()
+
+    def _waypoint(self, item: MissionItem) -> Waypoint:
+        north_m, east_m = self.site.origin.from_degE7(item.x, item.y)
+        band = ALTITUDE_BAND_M
+        altitude_m = min(max(item.z, self.site.altitude_m - band), self.site.altitude_m + band)
+        return Waypoint(
+            north_m,
+            east_m,
+            altitude_m=altitude_m,
+            acceptance_radius_m=item.param2 if item.param2 > 0 else None,
+        )
+
+    # -- parameters --------------------------------------------------------------
+    def _declare_params(self) -> None:
+        config = self.fleet.config(self.index)
+        loops = {"ALT": "altitude", "U": "surge", "V": "sway", "YAW": "yaw"}
+        for short, loop in loops.items():
+            gains: PidGains = getattr(config.gains, loop)
+            for term in ("kp", "ki", "kd"):
+                default = getattr(gains, term)
+                self.params.add(
+                    f"PID_{short}_{term.upper()}",
+                    default,
+                    min_value=0.0,
+                    max_value=max(10.0 * default, 1e-3),
+                    on_change=self._gain_setter(loop, term),
+                    description=f"{loop} loop {term}",
+                )
+        settings: tuple[tuple[str, float, float, float, _ConfigChange], ...] = (
+            ("WP_RADIUS_M", config.acceptance_radius_m, 10.0, 2000.0,
+             lambda c, v: dataclasses.replace(c, acceptance_radius_m=v)),
+            ("PRX_RANGE_M", config.proximity_range_m, 0.0, 2000.0,
+             lambda c, v: dataclasses.replace(c, proximity_range_m=v)),
+            ("SCAN_RADIUS_M", config.scan_radius_m, 1.0, 2000.0,
+             lambda c, v: dataclasses.replace(c, scan_radius_m=v)),
+        )  # fmt: skip
+        for name, value, low, high, change in settings:
+            self.params.add(
+                name,
+                value,
+                min_value=low,
+                max_value=high,
+                on_change=self._config_setter(change),
+                description="metres",
+            )
+        for name, msg_id in (
+            ("SR_POSITION_HZ", m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),
+            ("SR_ATTITUDE_HZ", m.MAVLINK_MSG_ID_ATTITUDE),
+            ("SR_SENSOR_HZ", m.MAVLINK_MSG_ID_PRIMARY_SENSOR),
+            ("SR_PROXIMITY_HZ", m.MAVLINK_MSG_ID_PROXIMITY_STATE),
+        ):
+            self.params.add(
+                name,
+                DEFAULT_RATES_HZ[msg_id],
+                min_value=0.0,
+                max_value=50.0,
+                on_change=self._rate_setter(msg_id),
+                description="stream rate, Hz (0 stops it)",
+            )
+
+    def _gain_setter(self, loop: str, term: str) -> Callable[[str, float], None]:
+        def apply(_name: str, value: float) -> None:
+            config = self.fleet.config(self.index)
+            old: PidGains = getattr(config.gains, loop)
+            gains = dataclasses.replace(
+                config.gains, **{loop: dataclasses.replace(old, **{term: float(value)})}
+            )
+            self.fleet.set_config(self.index, dataclasses.replace(config, gains=gains))
+
+        return apply
+
+    def _config_setter(self, change: _ConfigChange) -> Callable[[str, float], None]:
+        def apply(_name: str, value: float) -> None:
+            self.fleet.set_config(self.index, change(self.fleet.config(self.index), float(value)))
+
+        return apply
+
+    def _rate_setter(self, msg_id: int) -> Callable[[str, float], None]:
+        def apply(_name: str, value: float) -> None:
+            self.telemetry_streams.set_rate_hz(msg_id, float(value), self.now_s or 0.0)
+            if msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+                self.telemetry_streams.set_rate_hz(
+                    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, float(value), self.now_s or 0.0
+                )
+            if msg_id == m.MAVLINK_MSG_ID_PROXIMITY_STATE:
+                self.telemetry_streams.set_rate_hz(
+                    m.MAVLINK_MSG_ID_DISTANCE_SENSOR, float(value), self.now_s or 0.0
+                )
+
+        return apply
+
+    # -- telemetry ---------------------------------------------------------------
+    def _build(self, msg_id: int, now_s: float) -> Iterator[MAVLinkMessage]:
+        s = self._state
+        # Position and time extrapolated from the last step at the ground velocity, so
+        # 10 Hz telemetry moves smoothly between 5 Hz control steps.
+        lag_s = max(0.0, now_s - s.time_s)
+        north_m = s.north_m + s.velocity_north_mps * lag_s
+        east_m = s.east_m + s.velocity_east_mps * lag_s
+        alt_m = -(s.down_m + s.velocity_down_mps * lag_s)
+        t_ms = int(now_s * 1000.0)
+        if msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            lat, lon = self.site.origin.to_degE7(north_m, east_m)
+            yield m.MAVLink_global_position_int_message(
+                t_ms, lat, lon, round(alt_m * 1000), round(alt_m * 1000),
+                _cm(s.velocity_north_mps), _cm(s.velocity_east_mps), _cm(s.velocity_down_mps),
+                round(math.degrees(s.psi_rad) % 360.0 * 100) % 36000,
+            )  # fmt: skip
+        elif msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            yield m.MAVLink_local_position_ned_message(
+                t_ms, north_m, east_m, -alt_m,
+                s.velocity_north_mps, s.velocity_east_mps, s.velocity_down_mps,
+            )  # fmt: skip
+        elif msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
+            yield m.MAVLink_attitude_message(
+                t_ms, s.phi_rad, s.theta_rad, s.psi_rad, s.p_radps, s.q_radps, s.r_radps
+            )
+        elif msg_id == m.MAVLINK_MSG_ID_VFR_HUD:
+            ground_mps = math.hypot(s.velocity_north_mps, s.velocity_east_mps)
+            yield m.MAVLink_vfr_hud_message(
+                s.u_mps, ground_mps, round(math.degrees(s.psi_rad)) % 360, 50, alt_m,
+                -s.velocity_down_mps,
+            )  # fmt: skip
+        elif msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
+            yield m.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
+        elif msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
+            yield self.mission.mission_current_message()
+        elif msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
+            yield self._home()
+        elif msg_id == m.MAVLINK_MSG_ID_SYSTEM_TIME:
+            yield m.MAVLink_system_time_message(0, t_ms)
+        elif msg_id == m.MAVLINK_MSG_ID_PRIMARY_SENSOR:
+            # The reading as taken at the step: fitness belongs to that exact position.
+            lat, lon = self.site.origin.to_degE7(s.north_m, s.east_m)
+            yield m.MAVLink_primary_sensor_message(
+                int(s.time_s * 1000.0), lat, lon, s.north_m, s.east_m, s.fitness,
+                self.fleet.config(self.index).scan_radius_m,
+            )  # fmt: skip
+        elif msg_id == m.MAVLINK_MSG_ID_PROXIMITY_STATE:
+            p = s.proximity
+            yield m.MAVLink_proximity_state_message(
+                int(s.time_s * 1000.0), int(p.port_alert), int(p.starboard_alert),
+                math.nan if p.port_range_m is None else p.port_range_m,
+                math.nan if p.starboard_range_m is None else p.starboard_range_m,
+                self.fleet.config(self.index).proximity_range_m,
+                math.degrees(p.heading_offset_rad),
+            )  # fmt: skip
+        elif msg_id == m.MAVLINK_MSG_ID_DISTANCE_SENSOR:
+            p = s.proximity
+            max_cm = round(self.fleet.config(self.index).proximity_range_m * 100)
+            for (sensor_id, orientation), range_m in zip(
+                _DISTANCE_SENSORS, (p.port_range_m, p.starboard_range_m), strict=True
+            ):
+                # Nothing in range reads as max + 1 cm, the convention for "clear".
+                current_cm = max_cm + 1 if range_m is None else round(range_m * 100)
+                yield m.MAVLink_distance_sensor_message(
+                    int(s.time_s * 1000.0), 1, max_cm, min(current_cm, 65535),
+                    m.MAV_DISTANCE_SENSOR_RADAR, sensor_id, orientation, 255,
+                    math.radians(60.0), math.radians(10.0),
+                )  # fmt: skip
+
+    def _home(self) -> MAVLinkMessage:
+        lat, lon = self.site.origin.to_degE7(0.0, 0.0)
+        return m.MAVLink_home_position_message(
+            lat, lon, 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+        )
+
+
+def _cm(value_mps: float) -> int:
+    return max(-32768, min(32767, round(value_mps * 100)))
