@@ -1,4 +1,4 @@
-"""Flight control: four independent PID loops (paper section 2.2), vectorised over a fleet.
+"""Flight control: four independent PID loops (paper section 2.2) for a fleet.
 
 Each loop drives the one control a helicopter pilot uses for it:
 

@@ -202,7 +202,7 @@ class DiscreteModel:
         One physics step: ``x[k+1] = ad @ x[k] + bd @ c``.
     phi_sub, gamma_sub : ndarray, shapes (9, 9*substeps) and (4, 9*substeps)
         Right-multiplying stacks: ``x_row @ phi_sub + c_row @ gamma_sub`` gives the
-        states after 1..substeps physics steps side by side, for a fleet in one product.
+        states after 1..substeps physics steps side by side (one row-times-matrix per vehicle).
     """
 
     model: LinearModel
@@ -339,8 +339,10 @@ def propagate(
 ) -> Propagation:
     """Advance a fleet by one control period with the controls held (zero-order hold).
 
-    All physics substeps come from one matrix product; position integrates the
-    Euler-transformed velocity by the trapezoidal rule over the substeps.
+    Each physics substep's state comes straight from the period's start through
+    the stacked matrices (no rounding builds up from substep to substep);
+    position integrates the Euler-transformed velocity by the trapezoidal rule
+    over the substeps.
 
     Parameters
     ----------

@@ -2,14 +2,17 @@
 
 Two rates: the control period (sensing, guidance, avoidance, the PID loops;
 controls then held) and the physics step (``physics_substeps`` per control
-period, all computed in one matrix product, see :func:`simfleet.model.propagate`).
-There is no wall clock: time advances only by :meth:`Fleet.step`.
+period, each a product with the stacked transition matrices, see
+:func:`simfleet.model.propagate`). There is no wall clock: time advances only
+by :meth:`Fleet.step`.
 
-The vector core is :func:`control_update` plus :func:`simfleet.model.propagate`:
-pure functions of per-vehicle arrays with no Python loop over vehicles. The
-:class:`Fleet` around them keeps each vehicle's route (replaceable at run time,
-as the MAVLink mission protocol will need), its run-time configuration, and
-turns state into telemetry snapshots. Vehicles are indexed from 0.
+The core is :func:`control_update` plus :func:`simfleet.model.propagate`: pure
+functions of per-vehicle arrays, each one compiled loop over the vehicles
+calling the scalar laws of the other modules (:mod:`simfleet.jit`); with a few
+vehicles a step costs the call overhead of a handful of numpy and numba calls,
+not one per operation. The :class:`Fleet` around them keeps each vehicle's
+route (replaceable at run time, as the MAVLink mission protocol will need),
+its run-time configuration, and turns state into telemetry snapshots. Vehicles are indexed from 0.
 """
 
 from __future__ import annotations
@@ -98,7 +101,7 @@ class PackedConfig:
 
 
 def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> PackedConfig:
-    """Stack per-vehicle configurations for the vector core at a control period (s)."""
+    """Stack per-vehicle configurations for the compiled core at a control period (s)."""
 
     def column(name: str) -> NDArray[np.float64]:
         return np.array([getattr(c, name) for c in configs], dtype=np.float64)
@@ -256,6 +259,23 @@ def control_update(
 
 
 @kernel
+def _state_rate(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    row: int,
+    x: NDArray[np.float64],
+    controls: NDArray[np.float64],
+) -> float:
+    """Row `row` of x' = A x + B c. A plain loop: a BLAS call per 13 products costs more."""
+    total = 0.0
+    for j in range(9):
+        total += a[row, j] * x[j]
+    for k in range(4):
+        total += b[row, k] * controls[k]
+    return total
+
+
+@kernel
 def _control_rows(
     x: NDArray[np.float64],
     position_ned_m: NDArray[np.float64],
@@ -340,9 +360,9 @@ def _control_rows(
         # Rates for the derivative terms, as the IMU and air data would give them:
         # rows u, v and psi of x_dot = A x + B c with the controls held so far.
         rate[0] = -velocity_ned_mps[i, 2]
-        rate[1] = a[_U] @ x[i] + b[_U] @ controls[i]
-        rate[2] = a[_V] @ x[i] + b[_V] @ controls[i]
-        rate[3] = a[_PSI] @ x[i] + b[_PSI] @ controls[i]
+        rate[1] = _state_rate(a, b, _U, x[i], controls[i])
+        rate[2] = _state_rate(a, b, _V, x[i], controls[i])
+        rate[3] = _state_rate(a, b, _PSI, x[i], controls[i])
         for k in range(4):
             new_controls[i, k], new_integral[i, k] = pid_kernel(
                 kp[i, k],
@@ -670,7 +690,9 @@ class Fleet:
             )
             & ~self._orbiting
         )
-        events = []
+        events: list[WaypointReached] = []
+        if not reached.any():  # most steps reach nothing: skip the index search
+            return events
         # Python per vehicle only where a waypoint was reached this step.
         for vehicle in np.flatnonzero(reached).tolist():
             index = self._current[vehicle]
