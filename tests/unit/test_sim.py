@@ -152,18 +152,21 @@ def worst_gap_to_continuous_m(continuous_turn, control_hz: float) -> float:
 def test_closed_loop_at_100_hz_control_stays_within_1_m_of_the_continuous_closed_loop(
     continuous_turn,
 ) -> None:
-    """The issue's criterion: discrete plant and controllers within 1 m of their
-    continuous-time integration over a 60 s manoeuvre with a 90 deg turn."""
+    """The issue's criterion, met at 100 Hz control (0.60 m): discrete plant and
+    controllers within 1 m of their continuous-time integration over a 60 s
+    manoeuvre with a 90 deg turn. The gap crosses 1 m at about 61 Hz; the
+    default 5 Hz is 12 m away (next test)."""
     assert worst_gap_to_continuous_m(continuous_turn, 100.0) < 1.0
 
 
 def test_the_gap_to_the_continuous_closed_loop_is_the_control_sampling_first_order(
     continuous_turn,
 ) -> None:
-    """At the default 5 Hz the sampled controllers lag the continuous ones by
-    about one control period (the held controls and the held heading command
-    each add half a period), which is 12 m of track after a 90 deg turn at
-    42 m/s; the gap halves with the period, so it is sampling, not integration."""
+    """At the default 5 Hz the gap is 12 m: what a lag of one control period
+    makes of a 90 deg turn at 42.08 m/s (42.08 * sqrt(2) * 0.2 s = 11.9 m, the
+    two paths' directions after the turn being 90 deg apart). It halves with
+    the period, so it is the controllers' sampling, not the integration (that
+    is within a millimetre, above)."""
     at_5_hz = worst_gap_to_continuous_m(continuous_turn, 5.0)
     at_10_hz = worst_gap_to_continuous_m(continuous_turn, 10.0)
     assert 10.0 < at_5_hz < 14.0
