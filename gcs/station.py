@@ -1,0 +1,298 @@
+"""The ground station: central control of the paper's section 2.5, sans-I/O.
+
+``GroundStation`` is a MAVLink :class:`~protocol.node.Node` (system 255, the
+mission planner component) whose services are the GCS heartbeat, the
+:class:`~gcs.fleet_view.FleetView` and one mission client per vehicle. Every
+``process_period_s`` of its clock it drains what the fleet view saw, feeds
+the search strategy, asks it for each vehicle's plan, and has the dispatcher
+upload what changed. Any adapter that pumps a ``Node`` runs it: the asyncio
+UDP endpoint for ``gcs serve``, the lockstep network for fast runs.
+
+Two clocks: the node's ``now_s`` (wall time over UDP, simulated time in
+lockstep) drives protocol timers and link health; mission time is the
+vehicles' own clock as reported in their telemetry, and drives the search
+and the time limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gcs.dispatch import Dispatcher
+from gcs.fleet_view import (
+    FleetView,
+    SensorReading,
+    VehicleDiscovered,
+    VehicleFound,
+    VehicleLost,
+    WaypointReached,
+)
+from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
+from protocol.dialect_module import mavlink
+from protocol.heartbeat import HeartbeatEmitter
+from protocol.mission_client import MissionClient, Operation, TransferDone
+from protocol.mission_file import MissionPlan
+from protocol.mission_items import MissionItem
+from protocol.node import Node
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+
+EventSink = Callable[[float, Any], None]
+
+
+@dataclass(frozen=True)
+class UploadFailed:
+    """A plan upload to a vehicle failed; the dispatcher retries it."""
+
+    system_id: int
+    result: str
+    waypoints: int
+
+
+@dataclass(frozen=True)
+class PlanSent:
+    """A plan went to a vehicle: its waypoints, north/east metres."""
+
+    system_id: int
+    waypoints_ne: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class MissionEnded:
+    reason: str
+    sim_time_s: float
+
+
+class GroundStation(Node):
+    """Central control over MAVLink for one mission.
+
+    Parameters
+    ----------
+    plan : MissionPlan
+        The mission as the GCS may know it (no world).
+    on_event : callable(t_s, event), optional
+        Receives every reading and decision the station acts on, with the
+        mission time; the run log writes them to ``events.jsonl``.
+    lookahead : int
+        Waypoints each vehicle holds, so it never waits idle.
+    process_period_s : float
+        How often (node clock) the station turns telemetry into decisions.
+    """
+
+    def __init__(
+        self,
+        plan: MissionPlan,
+        *,
+        on_event: EventSink | None = None,
+        lookahead: int = 2,
+        process_period_s: float = 0.05,
+    ) -> None:
+        self.plan = plan
+        self.fleet = FleetView(plan.origin)
+        super().__init__(
+            GCS_SYSTEM_ID,
+            GCS_COMPONENT_ID,
+            [
+                HeartbeatEmitter(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
+                self.fleet,
+            ],
+        )
+        self.expected_ids = tuple(range(1, plan.swarm.size + 1))
+        self.config = SearchConfig.from_mission(plan.area, plan.search, self.expected_ids)
+        self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
+        self.dispatcher = Dispatcher()
+        self.clients: dict[int, MissionClient] = {}
+        self.lookahead = lookahead
+        self.process_period_s = process_period_s
+        self.on_event = on_event or (lambda t_s, event: None)
+        self.end_reason: str | None = None
+        self.end_sim_time_s: float | None = None
+        self._next_process_s: float | None = None
+        self._roll_call_s: float | None = None
+        self._sent_ne: dict[int, list[tuple[float, float]]] = {}
+
+    # -- node hooks ---------------------------------------------------------------
+    def get_timer(self) -> float | None:
+        deadline = super().get_timer()
+        if self._next_process_s is None:
+            return deadline
+        return self._next_process_s if deadline is None else min(deadline, self._next_process_s)
+
+    def handle_timer(self, now_s: float) -> None:
+        super().handle_timer(now_s)
+        if self._next_process_s is None:
+            self._next_process_s = now_s
+        if now_s >= self._next_process_s:
+            self._next_process_s = now_s + self.process_period_s
+            self.process(now_s)
+
+    # -- the loop -----------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.end_reason is not None
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.fleet.sim_time_s
+
+    def process(self, now_s: float) -> None:
+        """Turn what arrived into decisions and uploads (node clock ``now_s``)."""
+        if self.finished:
+            return
+        for event in self.fleet.take_events():
+            self._on_fleet_event(event, now_s)
+        if self._roll_call_s is not None and now_s >= self._roll_call_s:
+            self._roll_call_s = None
+            t = self.sim_time_s
+            for sid in self.expected_ids:
+                if sid not in self.fleet.vehicles:
+                    self._log(t, VehicleLost(sid, now_s))
+                    self.strategy.vehicle_lost(sid, t)
+        for sid, client in self.clients.items():
+            for event in client.take_events():
+                if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
+                    self.dispatcher.upload_done(sid, event.ok, now_s)
+                    if not event.ok:
+                        self._log(
+                            self.sim_time_s,
+                            UploadFailed(sid, event.result.name, len(event.items)),
+                        )
+        t = self.sim_time_s
+        for sid in self.fleet.online():
+            if sid in self.clients:
+                plan = self.strategy.next_waypoints(sid, t, self.lookahead)
+                self.dispatcher.want(sid, tuple(plan))
+        for upload in self.dispatcher.take_uploads(now_s):
+            self._upload(upload.system_id, upload.waypoints, now_s)
+        for decision in self.strategy.take_events():
+            self._log(decision.now_s, decision)
+        self._check_end(t)
+
+    def _on_fleet_event(self, event: Any, now_s: float) -> None:
+        t = self.sim_time_s
+        if isinstance(event, SensorReading):
+            self._log(event.time_s, event)
+            if event.system_id in self.clients:
+                self.strategy.observe_reading(
+                    event.system_id, event.time_s, event.north_m, event.east_m, event.fitness
+                )
+            return
+        self._log(t, event)
+        if isinstance(event, VehicleDiscovered):
+            if event.system_id not in self.expected_ids:
+                return  # not part of this mission's swarm; watched, never tasked
+            self.clients[event.system_id] = client = MissionClient(
+                event.system_id, own_system_id=GCS_SYSTEM_ID, own_component_id=GCS_COMPONENT_ID
+            )
+            self.add_service(client)
+            if self._roll_call_s is None and len(self.clients) == 1:
+                self._roll_call_s = now_s + 3.0
+            self.strategy.vehicle_found(event.system_id, t)
+        elif isinstance(event, VehicleLost) and event.system_id in self.clients:
+            self.strategy.vehicle_lost(event.system_id, t)
+        elif isinstance(event, VehicleFound) and event.system_id in self.clients:
+            self.strategy.vehicle_found(event.system_id, t)
+        elif isinstance(event, WaypointReached):
+            point = self.dispatcher.reached(event.system_id, event.seq)
+            if isinstance(point, Waypoint):
+                self.strategy.waypoint_reached(event.system_id, point, t)
+
+    def _upload(self, sid: int, waypoints: tuple[Any, ...], now_s: float) -> None:
+        origin = self.plan.origin
+        items = []
+        for seq, w in enumerate(waypoints):
+            lat, lon = origin.to_geodetic(w.north_m, w.east_m)
+            items.append(
+                MissionItem.waypoint(
+                    seq,
+                    lat,
+                    lon,
+                    self.plan.altitude_m,
+                    acceptance_radius_m=w.acceptance_radius_m,
+                    current=seq == 0,
+                )
+            )
+        self.clients[sid].upload(items, now_s)
+        sent = self._sent_ne.setdefault(sid, [])
+        for w in waypoints:
+            if not sent or sent[-1] != (w.north_m, w.east_m):
+                sent.append((w.north_m, w.east_m))
+        self._log(
+            self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints))
+        )
+
+    def _check_end(self, t: float) -> None:
+        if self.strategy.done():
+            self._end("complete", t)
+        elif t >= self.plan.search.time_limit_s:
+            self._end("time limit", t)
+
+    def _end(self, reason: str, t: float) -> None:
+        self.end_reason = reason
+        self.end_sim_time_s = t
+        self._log(t, MissionEnded(reason, t))
+
+    def _log(self, t_s: float, event: Any) -> None:
+        self.on_event(t_s, event)
+
+    # -- results ------------------------------------------------------------------
+    def targets(self) -> list[TargetEstimate]:
+        return self.strategy.targets()
+
+    def waypoints_sent_ne(self, sid: int) -> list[tuple[float, float]]:
+        """Every distinct waypoint sent to vehicle ``sid``, in order."""
+        return list(self._sent_ne.get(sid, []))
+
+    def status_line(self) -> str:
+        """One line for the live display: mode, roles, targets, coverage, sim time."""
+        roles = " ".join(f"{sid}:{role}" for sid, role in self.strategy.roles().items())
+        targets = self.targets()
+        pinned = sum(1 for t in targets if t.pinpointed_s is not None)
+        return (
+            f"t={self.sim_time_s:7.1f}s mode={self.strategy.mode():9s} "
+            f"vehicles={len(self.fleet.online())}/{len(self.expected_ids)} roles[{roles}] "
+            f"targets={len(targets)} pinpointed={pinned} "
+            f"coverage={100 * self.strategy.coverage_fraction():5.1f}%"
+        )
+
+    def report(self, wall_time_s: float) -> dict[str, Any]:
+        """The content of ``report.json`` (see DESIGN.md)."""
+        sids = sorted(self.fleet.vehicles)
+        return {
+            "mission": self.plan.name,
+            "strategy": self.plan.search.strategy,
+            "seed": self.plan.search.seed,
+            "vehicles": sids,
+            "sim_time_s": round(self.end_sim_time_s or self.sim_time_s, 3),
+            "wall_time_s": round(wall_time_s, 3),
+            "complete": self.end_reason == "complete",
+            "end_reason": self.end_reason,
+            "coverage_fraction": round(self.strategy.coverage_fraction(), 4),
+            "targets": [
+                {
+                    "north_m": round(t.north_m, 2),
+                    "east_m": round(t.east_m, 2),
+                    "first_detected_s": round(t.first_detected_s, 2),
+                    "pinpointed_s": None if t.pinpointed_s is None else round(t.pinpointed_s, 2),
+                    "best_fitness": round(t.best_fitness, 4),
+                    "estimate_sigma_m": _finite(t.estimate_sigma_m),
+                    "readings": t.n_readings,
+                }
+                for t in self.targets()
+            ],
+            "distance_flown_m": {
+                str(s): round(self.fleet.vehicles[s].distance_flown_m, 1) for s in sids
+            },
+            "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
+            "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
+        }
+
+
+def _finite(value: float) -> float | None:
+    return round(value, 2) if math.isfinite(value) else None
