@@ -270,7 +270,7 @@ _ned_velocity_kernel = kernel(_ned_velocity)
 
 
 @kernel
-def ned_velocity_row(
+def _ned_velocity_row(
     x: NDArray[np.float64], trim: NDArray[np.float64]
 ) -> tuple[float, float, float]:
     """Euler transformation of one 9-state row; `trim` is :attr:`LinearModel.trim_vector`."""
@@ -288,7 +288,7 @@ def ned_velocity_row(
 def _ned_velocity_rows(x: NDArray[np.float64], trim: NDArray[np.float64]) -> NDArray[np.float64]:
     out = np.empty((x.shape[0], 3))
     for i in range(x.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = ned_velocity_row(x[i], trim)
+        out[i, 0], out[i, 1], out[i, 2] = _ned_velocity_row(x[i], trim)
     return out
 
 
@@ -356,7 +356,7 @@ def propagate(
         Ground velocity at the start (``ned_velocity_mps(dm.model, x)``), passed in
         because the caller has it from the previous period.
     """
-    x_end, displacement, velocity = propagate_rows(
+    x_end, displacement, velocity = _propagate_rows(
         np.ascontiguousarray(x, dtype=np.float64),
         np.ascontiguousarray(controls, dtype=np.float64),
         np.ascontiguousarray(velocity_ned_mps, dtype=np.float64),
@@ -369,7 +369,7 @@ def propagate(
 
 
 @kernel
-def propagate_one(
+def _propagate_one(
     x: NDArray[np.float64],
     controls: NDArray[np.float64],
     velocity_ned_mps: NDArray[np.float64],
@@ -395,7 +395,7 @@ def propagate_one(
             for i in range(4):
                 acc += controls[i] * gamma_sub[i, col]
             sub[j] = acc
-        v_n, v_e, v_d = ned_velocity_row(sub, trim)
+        v_n, v_e, v_d = _ned_velocity_row(sub, trim)
         weight = 0.5 if k == substeps - 1 else 1.0
         total[0] += weight * v_n
         total[1] += weight * v_e
@@ -406,7 +406,7 @@ def propagate_one(
 
 
 @kernel
-def propagate_rows(
+def _propagate_rows(
     x: NDArray[np.float64],
     controls: NDArray[np.float64],
     velocity_ned_mps: NDArray[np.float64],
@@ -415,13 +415,13 @@ def propagate_rows(
     physics_dt_s: float,
     trim: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`propagate_one` for every row; returns (x, displacement, velocity)."""
+    """:func:`_propagate_one` for every row; returns (x, displacement, velocity)."""
     n = x.shape[0]
     x_out = np.empty((n, 9))
     displacement = np.empty((n, 3))
     velocity = np.empty((n, 3))
     for i in range(n):
-        propagate_one(
+        _propagate_one(
             x[i],
             controls[i],
             velocity_ned_mps[i],
