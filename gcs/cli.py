@@ -3,16 +3,144 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
+import json
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TypeVar
+
+from gcs.run_folder import write_results
+from gcs.serve import NoFleet, serve
+from protocol.links.udp import parse_host_port
+from protocol.mission_file import MissionFileError, load_mission, load_plan
+
+T = TypeVar("T")
 
 
-def main(argv: list[str] | None = None) -> int:
+class UsageError(Exception):
+    """A user error: reported on one line, exit status 2."""
+
+
+def _serve(args: argparse.Namespace) -> int:
+    plan = _load(load_plan, args.mission)
+    try:
+        listen = parse_host_port(args.listen)
+    except ValueError as exc:
+        raise UsageError(f"--listen: {exc}") from None
+    out = Path(args.out)
+
+    async def main() -> int:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        result = await serve(
+            plan,
+            listen,
+            out,
+            wait_s=args.wait_s,
+            on_listening=lambda a: print(f"gcs: listening on udp {a[0]}:{a[1]}", file=sys.stderr),
+            stop=stop,
+        )
+        report = write_results(out, result.station, result.wall_time_s)
+        print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
+        for t in report["targets"]:
+            print(f"  target at ({t['north_m']:.1f}, {t['east_m']:.1f}) m, "
+                  f"pinpointed at {t['pinpointed_s']} s")  # fmt: skip
+        print(f"wrote {out}/report.json, events.jsonl, paths.png")
+        return 0
+
+    try:
+        return asyncio.run(main())
+    except NoFleet as exc:
+        print(f"gcs: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        raise UsageError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
+
+
+def _run(args: argparse.Namespace) -> int:
+    # The launcher imports simfleet; only `gcs run` needs it.
+    from gcs.launcher import format_score, run_lockstep, run_udp
+
+    mission = _load(load_mission, args.file)
+    out = Path(args.out) if args.out else Path("runs") / mission.name
+    if not args.speedup > 0:
+        raise UsageError(f"--speedup: must be positive, got {args.speedup}")
+    if args.lockstep:
+        outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr)
+    else:
+        if args.seed is not None:
+            raise UsageError("--seed: only with --lockstep (the fleet process uses the mission's)")
+        outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr)
+    print(format_score(outcome))
+    print(f"wrote {out}/report.json, events.jsonl, truth.json, paths.png")
+    return 0
+
+
+def _load(loader: Callable[[str], T], path: str) -> T:
+    try:
+        return loader(path)
+    except MissionFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gcs",
         description="MAVLink ground control station for the multi-UAV blind search.",
     )
-    parser.parse_args(argv)
-    print("gcs: the ground station is not built yet (see the issues 'gcs serve' and 'gcs run').")
-    return 1
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    serve_cmd = commands.add_parser(
+        "serve",
+        help="run the search against whatever fleet speaks to the listen address",
+        description=(
+            "Run the central search of the mission against the vehicles heard on the listen "
+            "address, until every known target is pinpointed and the area searched, or the "
+            "mission's time limit (vehicle clock). Writes report.json, events.jsonl, paths.png."
+        ),
+    )
+    serve_cmd.add_argument("--mission", metavar="FILE", required=True, help="mission file (YAML)")
+    serve_cmd.add_argument(
+        "--listen", default="0.0.0.0:14550", metavar="HOST:PORT", help="default 0.0.0.0:14550"
+    )
+    serve_cmd.add_argument("--out", default="runs/serve", metavar="DIR", help="run folder")
+    serve_cmd.add_argument(
+        "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
+    )
+    serve_cmd.set_defaults(run=_serve)
+
+    run_cmd = commands.add_parser(
+        "run",
+        help="start the fleet and the GCS together, run the mission, print the score",
+        description=(
+            "The one-line demo: start `simfleet up` for the mission as a child process and run "
+            "the GCS against it over loopback UDP (or both in-process in lockstep), then stop "
+            "the fleet and print each true target, the GCS's estimate and the error."
+        ),
+    )
+    run_cmd.add_argument("file", metavar="FILE", help="mission file (YAML)")
+    run_cmd.add_argument("--out", metavar="DIR", help="run folder (default runs/<mission name>)")
+    run_cmd.add_argument(
+        "--lockstep", action="store_true", help="in-process, no wall clock, deterministic"
+    )
+    run_cmd.add_argument(
+        "--speedup", type=float, default=25.0, metavar="K", help="UDP run speedup (default 25)"
+    )
+    run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
+    run_cmd.set_defaults(run=_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args))
+    except UsageError as exc:
+        print(f"gcs: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

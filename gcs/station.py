@@ -17,7 +17,7 @@ and the time limit.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +33,7 @@ from gcs.fleet_view import (
     WaypointReached,
 )
 from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
+from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
 from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
@@ -44,6 +45,20 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 EventSink = Callable[[float, Any], None]
+
+#: Telemetry the search needs, and nothing else: for fast headless runs the
+#: station asks each vehicle (SET_MESSAGE_INTERVAL) to stop the other streams.
+#: Hz; 0 stops a stream. PRIMARY_SENSOR (with its position) keeps its 5 Hz.
+LEAN_STREAMS_HZ: dict[int, float] = {
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1.0,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 0.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 0.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 0.0,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
+    mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: 0.0,
+}
 
 
 @dataclass(frozen=True)
@@ -83,6 +98,10 @@ class GroundStation(Node):
         Waypoints each vehicle holds, so it never waits idle.
     process_period_s : float
         How often (node clock) the station turns telemetry into decisions.
+    stream_rates_hz : mapping of message id to Hz, optional
+        Telemetry rates to request from each vehicle on discovery (0 stops a
+        stream); None leaves the vehicles' rates alone, as a GCS sharing the
+        fleet with other tools should.
     """
 
     def __init__(
@@ -92,15 +111,19 @@ class GroundStation(Node):
         on_event: EventSink | None = None,
         lookahead: int = 2,
         process_period_s: float = 0.05,
+        stream_rates_hz: Mapping[int, float] | None = None,
     ) -> None:
         self.plan = plan
         self.fleet = FleetView(plan.origin)
+        self.commands = CommandClient()
+        self.stream_rates_hz = dict(stream_rates_hz or {})
         super().__init__(
             GCS_SYSTEM_ID,
             GCS_COMPONENT_ID,
             [
                 HeartbeatEmitter(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
                 self.fleet,
+                self.commands,
             ],
         )
         self.expected_ids = tuple(range(1, plan.swarm.size + 1))
@@ -191,6 +214,12 @@ class GroundStation(Node):
                 event.system_id, own_system_id=GCS_SYSTEM_ID, own_component_id=GCS_COMPONENT_ID
             )
             self.add_service(client)
+            for msg_id, rate_hz in self.stream_rates_hz.items():
+                interval_us = round(1e6 / rate_hz) if rate_hz > 0 else -1
+                self.commands.send_long(
+                    event.system_id, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                    (msg_id, interval_us), now_s=now_s,
+                )  # fmt: skip
             if self._roll_call_s is None and len(self.clients) == 1:
                 self._roll_call_s = now_s + 3.0
             self.strategy.vehicle_found(event.system_id, t)
@@ -223,9 +252,7 @@ class GroundStation(Node):
         for w in waypoints:
             if not sent or sent[-1] != (w.north_m, w.east_m):
                 sent.append((w.north_m, w.east_m))
-        self._log(
-            self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints))
-        )
+        self._log(self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints)))
 
     def _check_end(self, t: float) -> None:
         if self.strategy.done():

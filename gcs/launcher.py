@@ -1,0 +1,212 @@
+"""``gcs run``: the composition root that starts the fleet and the GCS together.
+
+The one module of ``gcs`` allowed to import ``simfleet`` and to read the
+mission's truth (DESIGN.md): over real UDP it starts ``simfleet up`` as a
+child process and runs :func:`gcs.serve.serve` against it; with
+``lockstep`` it hosts the fleet in-process on the in-memory link, with no
+wall clock, so the run is a pure function of the mission and its seed. Both
+end by scoring the GCS's estimates against the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, TextIO
+
+from gcs.run_folder import write_results
+from gcs.run_log import EventLog
+from gcs.score import TargetScore, score_targets
+from gcs.serve import serve
+from gcs.station import LEAN_STREAMS_HZ, GroundStation
+from protocol.links.lockstep import LockstepNetwork
+from protocol.mission_file import Mission, MissionPlan
+from simfleet.fleet_host import FleetHost
+
+#: Wall seconds to wait for the fleet process to stop after SIGTERM.
+FLEET_STOP_TIMEOUT_S = 10.0
+_GCS_ADDRESS = ("gcs", 14550)
+
+
+@dataclass
+class RunOutcome:
+    """What a run produced: the report, the truth and the score."""
+
+    report: dict[str, Any]
+    truth: dict[str, Any]
+    scores: list[TargetScore]
+
+
+def run_lockstep(
+    mission: Mission, out_dir: Path, *, seed: int | None = None, status: TextIO | None = None
+) -> RunOutcome:
+    """Fly the mission in-process in lockstep, deterministic for the seed."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    host = FleetHost(mission, seed=seed)
+    plan = mission.plan()
+    if seed is not None:
+        plan = _with_seed(plan, seed)
+    network = LockstepNetwork(host.seed)
+    for vehicle in host.vehicles:
+        network.attach(vehicle, ("vehicle", 14600 + vehicle.system_id), outputs=[_GCS_ADDRESS])
+    start = time.monotonic()
+    with EventLog(out_dir / "events.jsonl") as log:
+        station = GroundStation(
+            plan, on_event=log.write, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2
+        )
+        network.attach(station, _GCS_ADDRESS)
+        dt = host.control_dt_s
+        next_status = start
+        limit_s = mission.search.time_limit_s + 10 * dt
+        while not station.finished and host.time_s < limit_s:
+            t = host.time_s + dt
+            network.advance_to(t)
+            host.advance_to(t)
+            if status is not None and time.monotonic() >= next_status:
+                next_status = time.monotonic() + 2.0
+                print(station.status_line(), file=status, flush=True)
+    return _finish(station, host.truth(), out_dir, time.monotonic() - start)
+
+
+def run_udp(
+    mission: Mission,
+    out_dir: Path,
+    *,
+    speedup: float,
+    status: TextIO | None = sys.stderr,
+) -> RunOutcome:
+    """Start ``simfleet up`` as a child process and run the GCS against it over UDP."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    truth_path = out_dir / "truth.json"
+    truth_path.unlink(missing_ok=True)
+
+    async def main() -> tuple[GroundStation, float]:
+        fleet: subprocess.Popen[bytes] | None = None
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+
+        def start_fleet(listen: tuple[str, int]) -> None:
+            nonlocal fleet
+            fleet = subprocess.Popen(
+                [
+                    sys.executable, "-m", "simfleet", "up",
+                    "--mission", str(mission.source),
+                    "--base-port", str(free_port_block(mission.swarm.size)),
+                    "--out", f"{listen[0]}:{listen[1]}",
+                    "--speedup", f"{speedup:g}",
+                    "--truth-out", str(truth_path),
+                    "--quiet",
+                ],
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )  # fmt: skip
+
+        try:
+            result = await serve(
+                mission.plan(),
+                ("127.0.0.1", 0),
+                out_dir,
+                status=status,
+                on_listening=start_fleet,
+                stop=stop,
+            )
+        finally:
+            if fleet is not None:
+                stop_process(fleet)
+        return result.station, result.wall_time_s
+
+    station, wall_s = asyncio.run(main())
+    truth = json.loads(truth_path.read_text()) if truth_path.exists() else {}
+    return _finish(station, truth, out_dir, wall_s)
+
+
+def stop_process(process: subprocess.Popen[bytes]) -> None:
+    """SIGTERM, then SIGKILL if it does not stop in time."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(FLEET_STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def free_port_block(count: int, host: str = "127.0.0.1") -> int:
+    """A base port P with P+1..P+count free for UDP right now (best effort)."""
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind((host, 0))
+            base = probe.getsockname()[1]
+        if base + count > 65535:
+            continue
+        sockets = []
+        try:
+            for i in range(1, count + 1):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sockets.append(s)
+                s.bind((host, base + i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in sockets:
+                s.close()
+    raise OSError(f"no block of {count} free UDP ports on {host}")
+
+
+def _finish(
+    station: GroundStation, truth: dict[str, Any], out_dir: Path, wall_s: float
+) -> RunOutcome:
+    if truth:
+        (out_dir / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
+    report = write_results(out_dir, station, wall_s, truth)
+    plan = station.plan
+    scores = score_targets(
+        [(t["north_m"], t["east_m"]) for t in truth.get("targets", [])],
+        [(t["north_m"], t["east_m"], t["pinpointed_s"]) for t in report["targets"]],
+        match_radius_m=plan.search.scan_radius_m + plan.search.target_radius_m,
+    )
+    return RunOutcome(report, truth, scores)
+
+
+def _with_seed(plan: MissionPlan, seed: int) -> MissionPlan:
+    return replace(plan, search=replace(plan.search, seed=seed))
+
+
+def format_score(outcome: RunOutcome) -> str:
+    """The lines ``gcs run`` ends with: each true target, its estimate and the error."""
+    report = outcome.report
+    lines = [
+        f"{report['mission']}: {report['end_reason']} at t={report['sim_time_s']:.0f} s "
+        f"(wall {report['wall_time_s']:.1f} s), coverage {100 * report['coverage_fraction']:.1f}%"
+    ]
+    for i, s in enumerate(outcome.scores, 1):
+        where = f"true target {i} at ({s.true_north_m:.0f}, {s.true_east_m:.0f}) m"
+        if s.error_m is None:
+            lines.append(f"  {where}: not found")
+        else:
+            when = (
+                "not pinpointed"
+                if s.pinpointed_s is None
+                else f"pinpointed at {s.pinpointed_s:.0f} s"
+            )
+            lines.append(
+                f"  {where}: estimate ({s.estimate_north_m:.1f}, {s.estimate_east_m:.1f}) m, "
+                f"error {s.error_m:.1f} m, {when}"
+            )
+    clearances = outcome.truth.get("min_obstacle_clearance_m", {})
+    if clearances:
+        worst = min((c for c in clearances.values() if c is not None), default=None)
+        if worst is not None:
+            verdict = "no collision" if worst >= 0 else "COLLISION"
+            lines.append(f"  closest approach to an obstacle's edge: {worst:.1f} m ({verdict})")
+    return "\n".join(lines)

@@ -1,0 +1,50 @@
+"""The run folder: report.json, events.jsonl and paths.png (the fleet writes truth.json).
+
+``events.jsonl`` is written as the run goes (:class:`gcs.run_log.EventLog`);
+the rest when it ends. ``paths.png`` marks the true targets and obstacles
+only when the caller passes the truth (the launcher behind ``gcs run``
+reads it from the simulator's ``truth.json``); ``gcs serve`` alone draws
+what the GCS knows.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from gcs.plots import Disc, VehiclePath, plot_paths
+from gcs.station import GroundStation
+
+
+def write_results(
+    out_dir: Path, station: GroundStation, wall_time_s: float, truth: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Write ``report.json`` and ``paths.png``; returns the report."""
+    report = station.report(wall_time_s)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    plan = station.plan
+    paths = [
+        VehiclePath(
+            system_id=sid,
+            track_ne=[(n, e) for _, n, e in view.track],
+            waypoints_ne=station.waypoints_sent_ne(sid),
+        )
+        for sid, view in sorted(station.fleet.vehicles.items())
+    ]
+    truth = truth or {}
+    plot_paths(
+        out_dir / "paths.png",
+        title=f"{plan.name}: {plan.search.strategy} search, seed {plan.search.seed}",
+        area_north_m=plan.area.north_m,
+        area_east_m=plan.area.east_m,
+        paths=paths,
+        estimates_ne=[(t.north_m, t.east_m) for t in station.targets()],
+        true_targets=[_disc(t) for t in truth.get("targets", [])],
+        true_obstacles=[_disc(o) for o in truth.get("obstacles", [])],
+    )
+    return report
+
+
+def _disc(record: dict[str, Any]) -> Disc:
+    return Disc(float(record["north_m"]), float(record["east_m"]), float(record["radius_m"]))

@@ -1,0 +1,95 @@
+"""``gcs serve``: the ground station on real UDP against whatever fleet speaks to it.
+
+The :class:`~gcs.station.GroundStation` node is pumped by the protocol
+package's asyncio UDP endpoint on the listen address (the vehicles send
+there: ``simfleet up --out``); the run ends when the station says so (every
+known target pinpointed and the area searched, or the mission's time limit
+in the vehicles' clock), or when no vehicle has been heard for ``wait_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from gcs.run_log import EventLog
+from gcs.station import GroundStation
+from protocol.links.udp import UdpEndpoint
+from protocol.mission_file import MissionPlan
+from protocol.node import Address
+
+#: Wall seconds between two status lines.
+STATUS_PERIOD_S = 2.0
+
+
+class NoFleet(Exception):
+    """No vehicle was heard on the listen address in time."""
+
+
+@dataclass
+class ServeResult:
+    station: GroundStation
+    wall_time_s: float
+
+
+async def serve(
+    plan: MissionPlan,
+    listen: Address,
+    out_dir: Path,
+    *,
+    wait_s: float = 60.0,
+    status: TextIO | None = sys.stderr,
+    on_listening: Callable[[Address], None] | None = None,
+    stop: asyncio.Event | None = None,
+) -> ServeResult:
+    """Run the search over UDP until the mission ends; writes ``events.jsonl``.
+
+    Parameters
+    ----------
+    plan : MissionPlan
+        The mission as the GCS may know it.
+    listen : (host, port)
+        Where to listen; port 0 picks a free one (see ``on_listening``).
+    out_dir : Path
+        The run folder (created).
+    wait_s : float
+        Give up (:class:`NoFleet`) when no vehicle is heard for this many wall seconds.
+    status : text stream or None
+        Where the live status line goes.
+    on_listening : callable, optional
+        Called with the bound address once listening.
+    stop : asyncio.Event, optional
+        Ends the run early when set (Ctrl-C).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stop = stop or asyncio.Event()
+    with EventLog(out_dir / "events.jsonl") as log:
+        station = GroundStation(plan, on_event=log.write)
+        start = time.monotonic()
+        async with await UdpEndpoint.open(station, listen[0], listen[1]) as endpoint:
+            if on_listening is not None:
+                on_listening(endpoint.local_address)
+            next_status = start
+            while not station.finished and not stop.is_set():
+                now = time.monotonic()
+                if not station.fleet.vehicles and now - start > wait_s:
+                    host, port = endpoint.local_address
+                    raise NoFleet(f"no vehicle heard on {host}:{port} within {wait_s:g} s")
+                if station.fleet.vehicles and not station.fleet.online():
+                    silent_s = now - max(v.last_heard_s for v in station.fleet.vehicles.values())
+                    if silent_s > wait_s:
+                        raise NoFleet(f"every vehicle silent for {wait_s:g} s")
+                if status is not None and now >= next_status:
+                    next_status = now + STATUS_PERIOD_S
+                    print(station.status_line(), file=status, flush=True)
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(stop.wait(), 0.1)
+        if status is not None:
+            print(station.status_line(), file=status, flush=True)
+    return ServeResult(station, time.monotonic() - start)
