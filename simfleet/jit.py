@@ -23,13 +23,23 @@ def kernel(fn: Callable[..., Any]) -> Any:
     return numba.njit(cache=True)(fn)
 
 
-def ufunc(signature: str, fn: Callable[..., Any]) -> Any:
-    """`fn` (a scalar function) compiled into a broadcasting numpy ufunc of `signature`.
+def ufunc(signature: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """`fn` (a scalar function) as a broadcasting numpy ufunc of `signature`, built on first call.
 
-    The plain numpy ufunc, not numba's dynamic wrapper: its call costs a
-    microsecond less, which is much of a 4-vehicle fleet's step.
+    Lazily, because building a ufunc (even from the cache) costs about 0.1 s,
+    which every process importing the vehicle code would pay for ufuncs it may
+    never call; and the plain numpy ufunc, not numba's dynamic wrapper, whose
+    call costs a microsecond more (much of a 4-vehicle fleet's step).
     """
-    return numba.vectorize([signature], cache=True)(fn).ufunc
+    compiled: Any = None
+
+    def call(*args: Any) -> Any:
+        nonlocal compiled
+        if compiled is None:
+            compiled = numba.vectorize([signature], cache=True)(fn).ufunc
+        return compiled(*args)
+
+    return call
 
 
 @kernel
