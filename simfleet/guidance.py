@@ -61,6 +61,56 @@ los_kernel = kernel(_los)
 _los_ufunc = ufunc(_F64_4, _los)
 
 
+#: The turning circle assumed for reachability is this much wider than
+#: speed / turn-rate limit: the heading filter's lag opens the turn.
+TURN_RADIUS_MARGIN = 1.2
+
+
+def reachable_los_heading_rad(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    psi_rad: ArrayLike,
+    target_north_m: ArrayLike,
+    target_east_m: ArrayLike,
+    turn_radius_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """Line of sight, but straight on while the target cannot be reached by turning.
+
+    A vehicle that turns no tighter than `turn_radius_m` can never reach a
+    point inside the turning circle on the side it would turn to: pure line
+    of sight then circles that point for ever (a waypoint 300 m abeam of a
+    Puma turning on a 600 m radius). Holding the heading until the point
+    leaves that circle, then turning, reaches it.
+    """
+    return np.asarray(
+        _reachable_los_ufunc(north_m, east_m, psi_rad, target_north_m, target_east_m, turn_radius_m)
+    )
+
+
+def _reachable_los(
+    north_m: float,
+    east_m: float,
+    psi_rad: float,
+    target_north_m: float,
+    target_east_m: float,
+    turn_radius_m: float,
+) -> float:
+    los = los_kernel(north_m, east_m, target_north_m, target_east_m)
+    side = 1.0 if wrap_pi(los - psi_rad) >= 0.0 else -1.0
+    centre_bearing = psi_rad + side * 0.5 * math.pi
+    centre_north = north_m + turn_radius_m * math.cos(centre_bearing)
+    centre_east = east_m + turn_radius_m * math.sin(centre_bearing)
+    if math.hypot(target_north_m - centre_north, target_east_m - centre_east) < turn_radius_m:
+        return psi_rad
+    return los
+
+
+reachable_los_kernel = kernel(_reachable_los)
+_reachable_los_ufunc = ufunc(
+    "float64(float64, float64, float64, float64, float64, float64)", _reachable_los
+)
+
+
 def within_acceptance(
     north_m: ArrayLike,
     east_m: ArrayLike,

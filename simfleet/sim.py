@@ -35,10 +35,11 @@ from simfleet.flight_control import (
     pid_kernel,
 )
 from simfleet.guidance import (
+    TURN_RADIUS_MARGIN,
     HeadingFilter,
     Waypoint,
-    los_kernel,
     orbit_kernel,
+    reachable_los_kernel,
     smooth_kernel,
     within_acceptance,
 )
@@ -346,7 +347,16 @@ def _control_rows(
                 north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
             )
         else:
-            command = los_kernel(north, east, target_north_m[i], target_east_m[i])
+            rate_limit_radps = filter_max_step_rad[i] / control_dt_s
+            speed_mps = math.hypot(velocity_ned_mps[i, 0], velocity_ned_mps[i, 1])
+            command = reachable_los_kernel(
+                north,
+                east,
+                psi,
+                target_north_m[i],
+                target_east_m[i],
+                TURN_RADIUS_MARGIN * speed_mps / rate_limit_radps,
+            )
         heading[i] = smooth_kernel(
             heading_command_rad[i],
             command + offset[i],

@@ -11,6 +11,7 @@ from simfleet.guidance import (
     HeadingFilter,
     los_heading_rad,
     orbit_heading_rad,
+    reachable_los_heading_rad,
     smooth_heading,
     within_acceptance,
 )
@@ -82,3 +83,22 @@ def test_orbit_heading_is_tangent_on_the_circle_and_turns_in_from_outside() -> N
     assert 90.0 < math.degrees(float(outside)) <= 180.0  # pointing back toward the circle
     inside = orbit_heading_rad(100.0, 0.0, 0.0, 0.0, 800.0)
     assert 0.0 <= math.degrees(float(inside)) < 90.0  # pointing out toward the circle
+
+
+def test_a_waypoint_inside_the_turning_circle_is_approached_straight_on_first() -> None:
+    # Heading north at the origin, turning radius 600 m: a point 300 m to starboard lies
+    # inside the starboard turning circle (centre 600 m east) and cannot be reached by
+    # turning now, so the command holds the heading; 2000 m to starboard it can.
+    hold = reachable_los_heading_rad(0.0, 0.0, 0.0, 0.0, 300.0, 600.0)
+    turn = reachable_los_heading_rad(0.0, 0.0, 0.0, 0.0, 2000.0, 600.0)
+    assert float(hold) == 0.0
+    assert float(turn) == pytest.approx(math.pi / 2)
+
+
+def test_reachable_line_of_sight_is_plain_line_of_sight_far_away() -> None:
+    rng = np.random.default_rng(3)
+    north, east = rng.uniform(-5000, 5000, 50), rng.uniform(-5000, 5000, 50)
+    psi = rng.uniform(-math.pi, math.pi, 50)
+    far = np.hypot(north, east) > 1500.0
+    got = reachable_los_heading_rad(0.0, 0.0, psi, north, east, 600.0)
+    np.testing.assert_allclose(got[far], los_heading_rad(0.0, 0.0, north, east)[far])
