@@ -86,10 +86,43 @@ def test_simfleet_core_imports_no_protocol_and_no_io() -> None:
     assert not {k: v for k, v in offenders.items() if v}
 
 
-def test_only_the_cli_of_simfleet_imports_protocol() -> None:
+# simfleet's I/O shell: the CLI, the mission-file translation and the MAVLink vehicle
+# with its host and UDP runtime. Nothing else of simfleet may speak MAVLink.
+SIMFLEET_SHELL = {
+    "simfleet.cli",
+    "simfleet.__main__",
+    "simfleet.scenario",
+    "simfleet.vehicle",
+    "simfleet.fleet_host",
+    "simfleet.runtime",
+}
+
+
+def test_only_the_shell_of_simfleet_imports_protocol() -> None:
     users = {
         name
         for name, imported in modules("simfleet").items()
         if any(i.split(".")[0] == "protocol" for i in imported)
     }
-    assert users <= {"simfleet.cli"}
+    assert users <= SIMFLEET_SHELL
+
+
+def test_gcs_reads_missions_only_through_the_plan_outside_the_launcher() -> None:
+    # The GCS is blind: only `gcs run` (launcher, and the CLI that calls it) may load a
+    # whole mission, world included, or touch a `.world`.
+    offenders = {}
+    for path in sorted((ROOT / "gcs").rglob("*.py")):
+        name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        if name in GCS_MAY_IMPORT_SIMFLEET | {"gcs.cli"}:
+            continue
+        tree = ast.parse(path.read_text())
+        hits = [
+            node.lineno
+            for node in ast.walk(tree)
+            if (isinstance(node, ast.Name) and node.id == "load_mission")
+            or (isinstance(node, ast.Attribute) and node.attr in ("world", "load_mission"))
+            or (isinstance(node, ast.alias) and node.name == "load_mission")
+        ]
+        if hits:
+            offenders[name] = hits
+    assert not offenders
