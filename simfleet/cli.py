@@ -169,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="also send to this address (repeatable; default 127.0.0.1:14550)",
     )
     up.add_argument("--seed", type=int, metavar="S", help="run seed (default: the mission's)")
+    up.add_argument(
+        "--ids",
+        metavar="LIST",
+        help="host only these system ids, e.g. 4 or 1,2,3 (a fleet split over processes)",
+    )
     up.add_argument("--truth-out", metavar="FILE", help="write truth.json here on exit")
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
     up.set_defaults(run=_up)
@@ -192,7 +197,17 @@ def _up(args: argparse.Namespace) -> int:
             outputs.append(parse_host_port(text))
         except ValueError as exc:
             raise UsageError(f"--out {text}: {exc}") from None
-    host = FleetHost(mission, args.n, args.seed)
+    ids = None
+    if args.ids:
+        try:
+            ids = sorted({int(x) for x in args.ids.split(",")})
+        except ValueError:
+            raise UsageError(
+                f"--ids: expected a comma-separated list of ids, got {args.ids!r}"
+            ) from None
+        if not all(1 <= i <= 250 for i in ids):
+            raise UsageError(f"--ids: ids must be between 1 and 250, got {args.ids!r}")
+    host = FleetHost(mission, args.n, args.seed, ids)
     options = UpOptions(
         speedup=args.speedup,
         bind_host=args.bind,

@@ -11,6 +11,7 @@ clock: the UDP runtime and the lockstep runner both drive it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -32,20 +33,30 @@ class FleetHost:
         The mission (world included).
     size : int, optional
         Number of vehicles (default: the mission's swarm size).
+    system_ids : sequence of int, optional
+        Host only these vehicles (default 1..size): a fleet split over processes,
+        each vehicle starting where it would in the whole swarm.
     seed : int, optional
         Run seed (default: the mission's); draws random targets and turbulence.
     """
 
-    def __init__(self, mission: Mission, size: int | None = None, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        mission: Mission,
+        size: int | None = None,
+        seed: int | None = None,
+        system_ids: Sequence[int] | None = None,
+    ) -> None:
         self.mission = mission
         self.seed = mission.search.seed if seed is None else seed
         n = mission.swarm.size if size is None else size
+        ids = list(range(1, n + 1) if system_ids is None else system_ids)
         centre = area_centre(mission)
         self.fleet = make_fleet(
-            mission, [start_pose(mission, s, centre) for s in range(1, n + 1)], seed=self.seed
+            mission, [start_pose(mission, s, centre) for s in ids], seed=self.seed
         )
         site = VehicleSite(mission.origin, mission.altitude_m)
-        self.vehicles = [MavlinkVehicle(self.fleet, i, site) for i in range(n)]
+        self.vehicles = [MavlinkVehicle(self.fleet, i, site, s) for i, s in enumerate(ids)]
         self._obstacles = world_of(mission, self.seed).obstacles
         self._clearance_m = np.full((n, len(self._obstacles.radius_m)), np.inf)
         self._record_clearance()
@@ -91,9 +102,10 @@ class FleetHost:
 
     def truth(self) -> dict[str, Any]:
         """The content of ``truth.json`` (see DESIGN.md)."""
+        ids = [v.system_id for v in self.vehicles]
         per_vehicle = {
-            str(i + 1): round(float(row.min()), 2) if row.size else None
-            for i, row in enumerate(self._clearance_m)
+            str(sid): round(float(row.min()), 2) if row.size else None
+            for sid, row in zip(ids, self._clearance_m, strict=True)
         }
         return {
             "mission": self.mission.name,
@@ -115,7 +127,7 @@ class FleetHost:
             ],
             "min_obstacle_clearance_m": per_vehicle,
             "obstacle_clearance_m": {
-                str(i + 1): [round(float(c), 2) for c in row]
-                for i, row in enumerate(self._clearance_m)
+                str(sid): [round(float(c), 2) for c in row]
+                for sid, row in zip(ids, self._clearance_m, strict=True)
             },
         }

@@ -94,7 +94,7 @@ class _Telemetry(StreamScheduler):
 
 
 class MavlinkVehicle(Node):
-    """Vehicle ``index`` of ``fleet`` as MAVLink system ``index + 1``.
+    """Vehicle ``index`` of ``fleet`` as MAVLink system ``system_id`` (``index + 1``).
 
     Parameters
     ----------
@@ -107,11 +107,13 @@ class MavlinkVehicle(Node):
         Mission origin and cruise altitude.
     """
 
-    def __init__(self, fleet: Fleet, index: int, site: VehicleSite) -> None:
+    def __init__(
+        self, fleet: Fleet, index: int, site: VehicleSite, system_id: int | None = None
+    ) -> None:
         self.fleet = fleet
         self.index = index
         self.site = site
-        system_id = index + 1
+        system_id = index + 1 if system_id is None else system_id
         self.heartbeat = HeartbeatEmitter(
             m.MAV_TYPE_HELICOPTER,
             m.MAV_AUTOPILOT_GENERIC,
