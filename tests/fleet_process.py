@@ -245,9 +245,7 @@ class Link:
 
     def hello(self) -> None:
         """A GCS heartbeat, so the vehicle starts answering us."""
-        self.send(
-            m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
-        )
+        self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
 
     def poll(self, timeout_s: float) -> list[MAVLinkMessage]:
         """Messages received within ``timeout_s`` (at least one datagram waited for)."""
@@ -299,9 +297,7 @@ class Link:
         return self.received[start:]
 
     # -- mission transfer by hand ------------------------------------------------------
-    def upload(
-        self, target: int, items: Sequence[MAVLinkMessage], timeout_s: float = 10.0
-    ) -> int:
+    def upload(self, target: int, items: Sequence[MAVLinkMessage], timeout_s: float = 10.0) -> int:
         """Upload MISSION_ITEM_INTs; returns the MISSION_ACK type."""
         count = m.MAVLink_mission_count_message(target, 1, len(items), 0)
         self.send(count)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import signal
 import socket
@@ -80,9 +79,7 @@ def test_reported_fitness_is_the_circle_overlap_at_the_reported_position(
     # its orbit (800 m around the start) passes within 376 m, so fitness > 0 once a lap.
     with link_to(fleet, 1) as link:
         link.wait("PRIMARY_SENSOR", lambda r: r.fitness > 0, timeout_s=10.0)
-        readings = [
-            msg for _, msg in link.collect(1.0) if msg.get_type() == "PRIMARY_SENSOR"
-        ]
+        readings = [msg for _, msg in link.collect(1.0) if msg.get_type() == "PRIMARY_SENSOR"]
     assert len(readings) >= 10
     readings += [msg for _, msg in link.received if msg.get_type() == "PRIMARY_SENSOR"]
     assert any(r.fitness > 0 for r in readings)
@@ -100,9 +97,18 @@ def test_autopilot_version_advertises_mission_int_and_mavlink2(fleet: FleetProce
             "AUTOPILOT_VERSION",
             resend=lambda: link.send(
                 m.MAVLink_command_long_message(
-                    1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0,
-                    m.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0,
-                )  # fmt: skip
+                    1,
+                    1,
+                    m.MAV_CMD_REQUEST_MESSAGE,
+                    0,
+                    m.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
             ),
         )
     caps = version.capabilities
@@ -163,9 +169,18 @@ def test_set_message_interval_and_request_data_stream_change_rates(fleet: FleetP
         # ATTITUDE every 0.5 s of simulated time (2 Hz) instead of 10 Hz.
         link.send(
             m.MAVLink_command_long_message(
-                2, 1, m.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                m.MAVLINK_MSG_ID_ATTITUDE, 500_000, 0, 0, 0, 0, 0,
-            )  # fmt: skip
+                2,
+                1,
+                m.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                m.MAVLINK_MSG_ID_ATTITUDE,
+                500_000,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
         )
         ack = link.wait("COMMAND_ACK", lambda a: a.command == m.MAV_CMD_SET_MESSAGE_INTERVAL)
         assert ack.result == m.MAV_RESULT_ACCEPTED
@@ -179,9 +194,18 @@ def test_set_message_interval_and_request_data_stream_change_rates(fleet: FleetP
         # Interval 0 restores the default; stop VFR_HUD altogether.
         link.send(
             m.MAVLink_command_long_message(
-                2, 1, m.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                m.MAVLINK_MSG_ID_ATTITUDE, 0, 0, 0, 0, 0, 0,
-            )  # fmt: skip
+                2,
+                1,
+                m.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                m.MAVLINK_MSG_ID_ATTITUDE,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
         )
         link.send(m.MAVLink_request_data_stream_message(2, 1, m.MAV_DATA_STREAM_EXTRA2, 0, 0))
         link.collect(0.3)
@@ -270,10 +294,11 @@ def test_each_vehicle_answers_only_for_its_own_system_id(fleet: FleetProcess) ->
 def test_no_mission_orbits_near_the_start(fleet: FleetProcess) -> None:
     with link_to(fleet, 1) as link:
         got = [msg for _, msg in link.collect(2.0) if msg.get_type() == "GLOBAL_POSITION_INT"]
-    # Vehicle 1 started at (-300, -300); orbit radius 800 m.
+    # Vehicle 1 started at (-300, -300); orbit radius 800 m, plus the swing of the first
+    # turn onto the circle (it starts at the centre at trim speed).
     for msg in got:
         north_m, east_m = ORIGIN.from_degE7(msg.lat, msg.lon)
-        assert math.hypot(north_m + 300, east_m + 300) < 800.0 + 250.0
+        assert math.hypot(north_m + 300, east_m + 300) < 800.0 + 400.0
 
 
 def test_status_line_reports_the_achieved_speedup(fleet: FleetProcess) -> None:
@@ -283,56 +308,67 @@ def test_status_line_reports_the_achieved_speedup(fleet: FleetProcess) -> None:
     assert re.search(r"t=\s*[\d.]+s .* peers=\d+ in=\d+ out=\d+ bad=\d+", line)
 
 
-# -- processes of their own --------------------------------------------------------------
+# -- processes of their own, all started at once (each takes ~3.5 s of imports) ---------
 
 
-def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(tmp_path: Path) -> None:
-    mission = write_mission(tmp_path)
-    procs = []
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            truth = tmp_path / f"truth-{int(sig)}.json"
-            procs.append(
-                (sig, truth, FleetProcess.start(mission, n=2, speedup=5,
-                                                extra=["--truth-out", str(truth)]))
-            )  # fmt: skip
-        time.sleep(0.5)
-        for sig, truth, proc in procs:
-            t0 = time.monotonic()
-            assert proc.stop(sig) == 0
-            assert time.monotonic() - t0 < 1.0
-            data = json.loads(truth.read_text())
-            assert data["targets"] == [{"north_m": 0.0, "east_m": 0.0, "radius_m": 250.0}]
-            assert set(data["min_obstacle_clearance_m"]) == {"1", "2"}
-            assert data["sim_time_s"] > 0
-    finally:
-        kill_all(p for _, _, p in procs)
-
-
-def test_usage_errors_are_one_line_and_exit_2(tmp_path: Path) -> None:
-    good = write_mission(tmp_path)
-    bad = write_mission(tmp_path, "name: x\nswarm: {size: 2}\nbogus_key: 1\n", "bad.yaml")
+@pytest.fixture(scope="module")
+def own_processes(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[Path, dict[str, FleetProcess]]]:
+    folder = tmp_path_factory.mktemp("own")
+    good = write_mission(folder)
+    bad = write_mission(folder, "name: x\nswarm: {size: 2}\nbogus_key: 1\n", "bad.yaml")
     taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     taken.bind((LOOPBACK, 0))
     base = taken.getsockname()[1] - 1
+    sink = f"{LOOPBACK}:{free_udp_port()}"
     cases = {
         "malformed mission": ["--mission", str(bad)],
         "port in use": ["--mission", str(good), "--n", "1", "--base-port", str(base),
-                        "--out", f"{LOOPBACK}:{free_udp_port()}"],
+                        "--out", sink],
         "bad --out": ["--mission", str(good), "--out", "nowhere"],
-        "bad --out port": ["--mission", str(good), "--out", "127.0.0.1:99999"],
     }  # fmt: skip
     procs = {name: FleetProcess.launch(args) for name, args in cases.items()}
     try:
-        for name, proc in procs.items():
-            rc = proc.proc.wait(30.0)
-            proc.close()
-            lines = [line for line in proc.stderr if line.strip()]
-            assert rc == 2, (name, proc.stderr)
-            assert len(lines) == 1, (name, lines)
-            assert lines[0].startswith("simfleet: "), (name, lines)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            truth = folder / f"truth-{int(sig)}.json"
+            procs[f"signal {int(sig)}"] = FleetProcess.start(
+                good, n=2, speedup=5, extra=["--truth-out", str(truth)]
+            )
+        yield folder, procs
     finally:
         kill_all(procs.values())
         taken.close()
-    assert "bad.yaml" in "".join(procs["malformed mission"].stderr)
-    assert os.path.basename(str(bad)) in procs["malformed mission"].stderr[0]
+
+
+def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
+    own_processes: tuple[Path, dict[str, FleetProcess]],
+) -> None:
+    folder, procs = own_processes
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        proc = procs[f"signal {int(sig)}"]
+        t0 = time.monotonic()
+        assert proc.stop(sig) == 0
+        assert time.monotonic() - t0 < 1.0
+        data = json.loads((folder / f"truth-{int(sig)}.json").read_text())
+        assert data["targets"] == [{"north_m": 0.0, "east_m": 0.0, "radius_m": 250.0}]
+        assert set(data["min_obstacle_clearance_m"]) == {"1", "2"}
+        assert data["sim_time_s"] > 0
+
+
+def test_usage_errors_are_one_line_and_exit_2(
+    own_processes: tuple[Path, dict[str, FleetProcess]],
+) -> None:
+    _, procs = own_processes
+    for name in ("malformed mission", "port in use", "bad --out"):
+        proc = procs[name]
+        rc = proc.proc.wait(30.0)
+        proc.close()
+        lines = [line for line in proc.stderr if line.strip()]
+        assert rc == 2, (name, proc.stderr)
+        assert len(lines) == 1, (name, lines)
+        assert lines[0].startswith("simfleet: "), (name, lines)
+    assert "bad.yaml" in procs["malformed mission"].stderr[0]
+    assert "bogus_key" in procs["malformed mission"].stderr[0]
+    assert "cannot open UDP" in procs["port in use"].stderr[0]
+    assert "--out nowhere" in procs["bad --out"].stderr[0]

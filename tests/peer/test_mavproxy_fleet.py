@@ -44,10 +44,14 @@ class MavProxy:
         self.lines: list[str] = []
         self.proc = subprocess.Popen(
             [
-                MAVPROXY, f"--master=udpout:{LOOPBACK}:{port}", "--mav20",
-                "--source-system=250", "--default-modules=wp,param,cmdlong",
-                "--cmd=set param_ftp 0", f"--state-basedir={folder}",
-            ],  # fmt: skip
+                MAVPROXY,
+                f"--master=udpout:{LOOPBACK}:{port}",
+                "--mav20",
+                "--source-system=250",
+                "--default-modules=wp,param,cmdlong",
+                "--cmd=set param_ftp 0",
+                f"--state-basedir={folder}",
+            ],
             cwd=folder,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
@@ -114,7 +118,9 @@ def test_mavproxy_loads_lists_waypoints_and_shows_a_gain(
         listed = mav.expect(r"Saved \d+ waypoints to", at)
         rows = [line for line in listed if re.match(r"^(\S+> )?16 3 ", line)]
         listed_ll = [tuple(map(float, re.findall(r"(55\.\d+) (-4\.\d+)", r)[0])) for r in rows]
-        assert np.allclose(listed_ll, EXPECTED_DEG, rtol=0, atol=2e-7), listed_ll  # MAVProxy truncates to degE7
+        assert np.allclose(listed_ll, EXPECTED_DEG, rtol=0, atol=2e-7), (
+            listed_ll
+        )  # MAVProxy truncates to degE7
         at = mav.command("param show PID_ALT_KP")
         shown = mav.expect(r"PID_ALT_KP\s+[\d.e-]+", at)[-1]
         assert float(shown.split()[-1]) > 0

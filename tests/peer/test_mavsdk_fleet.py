@@ -8,6 +8,7 @@ clears it.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Iterator
@@ -20,6 +21,7 @@ from protocol.dialect_module import mavlink
 from tests.fleet_process import LOOPBACK, FleetProcess, write_mission
 
 mavsdk = pytest.importorskip("mavsdk")
+
 from mavsdk.plugins.mission_raw.mission_raw import (  # noqa: E402
     MissionItem as RawItem,
 )
@@ -67,9 +69,7 @@ def test_mavsdk_flies_a_mission_raw_on_simfleet_up(fleet: FleetProcess) -> None:
                     samples.append((time.monotonic(), point))
             time.sleep(0.05)
         assert len(samples) > 10
-        path_m = sum(
-            math.dist(a, b) for (_, a), (_, b) in zip(samples, samples[1:], strict=False)
-        )
+        path_m = sum(math.dist(a, b) for (_, a), (_, b) in itertools.pairwise(samples))
         speed = path_m / (samples[-1][0] - samples[0][0]) / SPEEDUP
         assert speed == pytest.approx(TRIM_MPS, rel=0.25)
 
@@ -82,9 +82,20 @@ def test_mavsdk_flies_a_mission_raw_on_simfleet_up(fleet: FleetProcess) -> None:
             lat, lon = ORIGIN.to_degE7(b[0] + d * math.cos(track), b[1] + d * math.sin(track))
             items.append(
                 RawItem(
-                    seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_WAYPOINT,
-                    int(seq == 0), 1, 0.0, 200.0, 0.0, math.nan, lat, lon, 1228.65, 0,
-                )  # fmt: skip
+                    seq,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    mavlink.MAV_CMD_NAV_WAYPOINT,
+                    int(seq == 0),
+                    1,
+                    0.0,
+                    200.0,
+                    0.0,
+                    math.nan,
+                    lat,
+                    lon,
+                    1228.65,
+                    0,
+                )
             )
         assert mission.upload_mission(items) == MissionRawResult.SUCCESS
         got = mission.download_mission()
