@@ -131,8 +131,9 @@ def main() -> int:
         got = run_fleet(mission, n, 1.0, 2.0, args.seconds)
         s = stream_stats(got, n, args.seconds)
         rtf = baseline_rtf(mission, n, 20.0)
-        print(f"| {n} | {s['on_time']}/{n} | {s['min_rate']:.1f} | {s['mean_rate']:.1f} | "
-              f"{s['p99_lag_ms']:.0f} | {s['max_lag_ms']:.0f} | {rtf:.0f}x |", flush=True)  # fmt: skip
+        row = (f"| {n} | {s['on_time']}/{n} | {s['min_rate']:.1f} | {s['mean_rate']:.1f} | "
+               f"{s['p99_lag_ms']:.0f} | {s['max_lag_ms']:.0f} | {rtf:.0f}x |")  # fmt: skip
+        print(row, flush=True)
         if n >= 200 and s["on_time"] < n:
             ok = False
     print()
