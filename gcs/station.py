@@ -46,6 +46,10 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 EventSink = Callable[[float, Any], None]
 
+#: Node-clock seconds after the first vehicle is heard by which the whole swarm
+#: should have spoken; who has not is handed to the strategy as lost.
+ROLL_CALL_S = 10.0
+
 #: Telemetry the search needs, and nothing else: for fast headless runs the
 #: station asks each vehicle (SET_MESSAGE_INTERVAL) to stop the other streams.
 #: Hz; 0 stops a stream. PRIMARY_SENSOR (with its position) keeps its 5 Hz.
@@ -221,7 +225,7 @@ class GroundStation(Node):
                     (msg_id, interval_us), now_s=now_s,
                 )  # fmt: skip
             if self._roll_call_s is None and len(self.clients) == 1:
-                self._roll_call_s = now_s + 3.0
+                self._roll_call_s = now_s + ROLL_CALL_S
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleLost) and event.system_id in self.clients:
             self.strategy.vehicle_lost(event.system_id, t)

@@ -1,0 +1,128 @@
+"""The whole system end to end over real loopback UDP: GCS and fleet as processes.
+
+`gcs run` starts `simfleet up` as a child and searches blind; the score is
+checked against the simulator's truth.json. The lost-vehicle case splits the
+swarm over two fleet processes and stops one of them mid-search under a
+`gcs serve` process.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port
+
+pytestmark = pytest.mark.integration
+SPEEDUP = 30.0
+
+
+def run_gcs(args: list[str], timeout_s: float) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gcs", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        stdin=subprocess.DEVNULL,
+    )
+
+
+def load(folder: Path, name: str) -> Any:
+    return json.loads((folder / name).read_text())
+
+
+def errors_m(report: dict[str, Any], truth: dict[str, Any]) -> list[float]:
+    """For each true target, the distance to the nearest pinpointed estimate."""
+    pinned = [t for t in report["targets"] if t["pinpointed_s"] is not None]
+    return [
+        min(
+            (math.hypot(t["north_m"] - e["north_m"], t["east_m"] - e["east_m"]) for e in pinned),
+            default=math.inf,
+        )
+        for t in truth["targets"]
+    ]
+
+
+def assert_no_collision(truth: dict[str, Any]) -> None:
+    clearances = truth["min_obstacle_clearance_m"]
+    assert clearances and all(c >= 0.0 for c in clearances.values()), clearances
+
+
+def test_gcs_run_paper_mission_pinpoints_the_target_within_50_m_and_hits_nothing(
+    tmp_path: Path,
+) -> None:
+    done = run_gcs(
+        ["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", f"{SPEEDUP:g}"], 240
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    report, truth = load(tmp_path, "report.json"), load(tmp_path, "truth.json")
+    assert report["complete"], report
+    assert max(errors_m(report, truth)) <= 50.0
+    assert_no_collision(truth)
+    assert "error" in done.stdout and "true target 1" in done.stdout
+    for name in ("events.jsonl", "paths.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert set(report["waypoints_sent"]) == {"1", "2", "3", "4"}
+
+
+def test_gcs_run_two_target_mission_pinpoints_both(tmp_path: Path) -> None:
+    done = run_gcs(
+        ["run", "missions/two-targets.yaml", "--out", str(tmp_path), "--speedup", f"{SPEEDUP:g}"],
+        300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    report, truth = load(tmp_path, "report.json"), load(tmp_path, "truth.json")
+    assert len(truth["targets"]) == 2
+    assert max(errors_m(report, truth)) <= 50.0
+    assert_no_collision(truth)
+
+
+def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: Path) -> None:
+    gcs_port = free_udp_port()
+    out = f"{LOOPBACK}:{gcs_port}"
+    mission = ROOT / "missions" / "paper.yaml"
+    serve = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "serve", "--mission", str(mission),
+         "--listen", out, "--out", str(tmp_path), "--wait-s", "30"],
+        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    main = lone = None
+    try:
+        main = FleetProcess.start(
+            mission, n=3, speedup=SPEEDUP, outs=[out], extra=["--ids", "1,2,3"]
+        )
+        lone = FleetProcess.start(mission, n=1, speedup=SPEEDUP, outs=[out], extra=["--ids", "4"])
+        # Let the search run (about 60 s of mission time), then stop vehicle 4 for good.
+        time.sleep(60.0 / SPEEDUP + 4.0)
+        assert lone.stop(signal.SIGTERM) == 0
+        _, stderr = serve.communicate(timeout=240)
+    finally:
+        for fleet in (main, lone):
+            if fleet is not None:
+                fleet.close()
+        if serve.poll() is None:
+            serve.kill()
+            serve.wait()
+    assert serve.returncode == 0, stderr[-2000:]
+    report = load(tmp_path, "report.json")
+    assert report["complete"], report
+    target = load(tmp_path, "report.json")["targets"][0]
+    assert math.hypot(target["north_m"] - 2600, target["east_m"] - 2900) <= 50.0
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    lost = [e for e in events if e["kind"] == "VehicleLost"]
+    assert {e["system_id"] for e in lost} == {4}
+    # Vehicle 4's role went to the others: no plan was sent to it after it was lost.
+    lost_at = lost[-1]["t_s"]
+    assert not [
+        e for e in events if e["kind"] == "PlanSent" and e["system_id"] == 4 and e["t_s"] > lost_at
+    ]
