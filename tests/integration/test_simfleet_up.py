@@ -348,8 +348,12 @@ def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
     for sig in (signal.SIGINT, signal.SIGTERM):
         proc = procs[f"signal {int(sig)}"]
         t0 = time.monotonic()
-        assert proc.stop(sig) == 0
-        assert time.monotonic() - t0 < 1.0
+        proc.proc.send_signal(sig)
+        rc = proc.proc.wait(10.0)
+        took_s = time.monotonic() - t0
+        proc.stop()
+        assert rc == 0, proc.stderr
+        assert took_s < 1.0, took_s
         data = json.loads((folder / f"truth-{int(sig)}.json").read_text())
         assert data["targets"] == [{"north_m": 0.0, "east_m": 0.0, "radius_m": 250.0}]
         assert set(data["min_obstacle_clearance_m"]) == {"1", "2"}
