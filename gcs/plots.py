@@ -69,6 +69,15 @@ def plot_paths(
             )
         for disc in true_obstacles:
             ax.add_patch(Circle((disc.east_m, disc.north_m), disc.radius_m, color="black"))
+        if true_obstacles:
+            # The obstacles are tens of metres across on a map of kilometres: mark them.
+            ax.plot(
+                [d.east_m for d in true_obstacles],
+                [d.north_m for d in true_obstacles],
+                "s", color="black", markersize=5, label="obstacle (at t = 0)",
+            )  # fmt: skip
+        if true_targets:
+            ax.plot([], [], "o", color="tab:green", alpha=0.3, markersize=10, label="true target")
         if path.track_ne:
             north, east = zip(*path.track_ne, strict=True)
             ax.plot(east, north, color="tab:blue", linewidth=1.0, label="flight path")
