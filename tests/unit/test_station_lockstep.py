@@ -1,0 +1,75 @@
+"""The ground station and the fleet in lockstep: deterministic, and its plans visible to others."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from gcs.launcher import run_lockstep
+from gcs.station import GroundStation
+from protocol.links.lockstep import LockstepNetwork
+from protocol.mission_client import MissionClient, Operation, TransferDone
+from protocol.mission_file import Mission, load_mission
+from protocol.node import Node
+from simfleet.fleet_host import FleetHost
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def short_paper_mission(time_limit_s: float) -> Mission:
+    mission = load_mission(ROOT / "missions" / "paper.yaml")
+    return replace(mission, search=replace(mission.search, time_limit_s=time_limit_s))
+
+
+def test_lockstep_run_is_a_pure_function_of_mission_and_seed(tmp_path: Path) -> None:
+    mission = short_paper_mission(150.0)
+    first = run_lockstep(mission, tmp_path / "a", seed=5)
+    second = run_lockstep(mission, tmp_path / "b", seed=5)
+    other = run_lockstep(mission, tmp_path / "c", seed=6)
+    strip = lambda report: {k: v for k, v in report.items() if k != "wall_time_s"}  # noqa: E731
+    assert strip(first.report) == strip(second.report)
+    assert (tmp_path / "a" / "events.jsonl").read_text() == (
+        tmp_path / "b" / "events.jsonl"
+    ).read_text()
+    assert first.truth == second.truth
+    assert first.report["waypoints_sent"] != other.report["waypoints_sent"] or (
+        first.report["distance_flown_m"] != other.report["distance_flown_m"]
+    )
+    assert json.loads((tmp_path / "a" / "report.json").read_text())["seed"] == 5
+
+
+def test_another_gcs_downloading_a_vehicles_mission_sees_the_plan_the_station_sent() -> None:
+    mission = short_paper_mission(600.0)
+    host = FleetHost(mission)
+    network = LockstepNetwork(0)
+    for vehicle in host.vehicles:
+        network.attach(vehicle, ("vehicle", 14600 + vehicle.system_id), outputs=[("gcs", 14550)])
+    station = GroundStation(mission.plan())
+    network.attach(station, ("gcs", 14550))
+    watcher = MissionClient(2, own_system_id=250, own_component_id=190)
+    # Like `mavproxy.py --master udpout:...`, the tool sends to the vehicle it watches.
+    network.attach(Node(250, 190, [watcher]), ("tool", 15000), outputs=[("vehicle", 14602)])
+    dt = host.control_dt_s
+    while host.time_s < 120.0:
+        network.advance_to(host.time_s + dt)
+        host.advance_to(host.time_s + dt)
+    token = watcher.download(network.now_s)
+    done: list[TransferDone] = []
+    while not done:
+        network.advance_to(host.time_s + dt)
+        host.advance_to(host.time_s + dt)
+        done = [
+            e for e in watcher.take_events()
+            if isinstance(e, TransferDone) and e.token == token
+        ]  # fmt: skip
+    (result,) = done
+    assert result.ok and result.operation is Operation.DOWNLOAD
+    sent = [(w.north_m, w.east_m) for w in station.dispatcher.held(2)]
+    got = [mission.origin.from_degE7(item.x, item.y) for item in result.items]
+    assert len(got) >= 1
+    # The vehicle holds the station's newest plan, possibly one point further along.
+    assert all(
+        abs(gn - sn) < 0.05 and abs(ge - se) < 0.05
+        for (gn, ge), (sn, se) in zip(got, sent[len(sent) - len(got) :], strict=True)
+    ), (got, sent)
