@@ -17,6 +17,7 @@ point reached is never sent again.
 
 from __future__ import annotations
 
+from collections.abc import Container
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -109,11 +110,16 @@ class Dispatcher:
         return point
 
     # -- the mission client's side ----------------------------------------------
-    def take_uploads(self, now_s: float) -> list[Upload]:
-        """Plans to send now: at most one in flight per vehicle."""
+    def take_uploads(self, now_s: float, reachable: Container[int]) -> list[Upload]:
+        """Plans to send now to the ``reachable`` vehicles: at most one in flight each.
+
+        A lost vehicle's plan waits (and is replaced by the strategy's) until it is back.
+        """
         uploads = []
         for system_id, vehicle in self._vehicles.items():
             if vehicle.in_flight is not None or vehicle.waiting is None:
+                continue
+            if system_id not in reachable:
                 continue
             if vehicle.retry_at_s is not None and now_s < vehicle.retry_at_s:
                 continue

@@ -195,7 +195,7 @@ class GroundStation(Node):
             if sid in self.clients:
                 plan = self.strategy.next_waypoints(sid, t, self.lookahead)
                 self.dispatcher.want(sid, tuple(plan))
-        for upload in self.dispatcher.take_uploads(now_s):
+        for upload in self.dispatcher.take_uploads(now_s, set(self.fleet.online())):
             self._upload(upload.system_id, upload.waypoints, now_s)
         for decision in self.strategy.take_events():
             self._log(decision.now_s, decision)

@@ -7,6 +7,9 @@ from dataclasses import dataclass
 from gcs.dispatch import Dispatcher
 
 
+ALL = range(1, 10)
+
+
 @dataclass(frozen=True, eq=False)
 class Point:
     north_m: float
@@ -18,10 +21,10 @@ def test_first_plan_is_uploaded_once_and_held_after_the_ack() -> None:
     d = Dispatcher()
     a, b = Point(1), Point(2)
     d.want(1, (a, b))
-    (upload,) = d.take_uploads(0.0)
+    (upload,) = d.take_uploads(0.0, ALL)
     assert upload.waypoints == (a, b)
     d.want(1, (a, b))  # the same plan again is not a new upload
-    assert d.take_uploads(0.1) == []
+    assert d.take_uploads(0.1, ALL) == []
     d.upload_done(1, ok=True, now_s=0.2)
     assert d.held(1) == (a, b)
     assert d.waypoints_sent(1) == 2
@@ -31,12 +34,12 @@ def test_one_upload_in_flight_per_vehicle_and_the_newest_waiting_plan_wins() -> 
     d = Dispatcher()
     a, b, c = Point(1), Point(2), Point(3)
     d.want(1, (a,))
-    d.take_uploads(0.0)
+    d.take_uploads(0.0, ALL)
     d.want(1, (b,))
     d.want(1, (c,))
-    assert d.take_uploads(0.1) == []
+    assert d.take_uploads(0.1, ALL) == []
     d.upload_done(1, ok=True, now_s=0.2)
-    (upload,) = d.take_uploads(0.3)
+    (upload,) = d.take_uploads(0.3, ALL)
     assert upload.waypoints == (c,)
 
 
@@ -44,12 +47,12 @@ def test_reached_items_name_the_point_and_are_never_sent_again() -> None:
     d = Dispatcher()
     a, b, c = Point(1), Point(2), Point(3)
     d.want(1, (a, b))
-    d.take_uploads(0.0)
+    d.take_uploads(0.0, ALL)
     d.upload_done(1, ok=True, now_s=0.0)
     assert d.reached(1, 0) is a
     assert d.held(1) == (b,)
     d.want(1, (a, b, c))  # a strategy that has not noticed yet
-    (upload,) = d.take_uploads(1.0)
+    (upload,) = d.take_uploads(1.0, ALL)
     assert upload.waypoints == (b, c)
     assert d.reached(1, 7) is None
 
@@ -58,14 +61,14 @@ def test_items_reached_during_a_transfer_are_dropped_from_the_new_mission() -> N
     d = Dispatcher()
     a, b, c = Point(1), Point(2), Point(3)
     d.want(1, (a, b))
-    d.take_uploads(0.0)
+    d.take_uploads(0.0, ALL)
     d.upload_done(1, ok=True, now_s=0.0)
     d.want(1, (b, c))
-    d.take_uploads(0.0)
+    d.take_uploads(0.0, ALL)
     assert d.reached(1, 1) is b  # item 1 of the mission the vehicle still holds
     d.upload_done(1, ok=True, now_s=1.0)
     assert d.held(1) == (c,)
-    (upload,) = d.take_uploads(1.0)
+    (upload,) = d.take_uploads(1.0, ALL)
     assert upload.waypoints == (c,)
 
 
@@ -73,11 +76,11 @@ def test_failed_upload_is_retried_after_the_delay() -> None:
     d = Dispatcher(retry_after_s=1.0)
     a, b = Point(1), Point(2)
     d.want(1, (a, b))
-    d.take_uploads(0.0)
+    d.take_uploads(0.0, ALL)
     d.upload_done(1, ok=False, now_s=0.5)
     assert d.failures(1) == 1
-    assert d.take_uploads(1.0) == []
-    (retry,) = d.take_uploads(1.5)
+    assert d.take_uploads(1.0, ALL) == []
+    (retry,) = d.take_uploads(1.5, ALL)
     assert retry.waypoints == (a, b)
 
 
@@ -85,4 +88,12 @@ def test_vehicles_are_independent() -> None:
     d = Dispatcher()
     d.want(1, (Point(1),))
     d.want(2, (Point(2),))
-    assert sorted(u.system_id for u in d.take_uploads(0.0)) == [1, 2]
+    assert sorted(u.system_id for u in d.take_uploads(0.0, ALL)) == [1, 2]
+
+
+def test_a_lost_vehicles_plan_waits_until_it_is_reachable_again() -> None:
+    d = Dispatcher()
+    d.want(4, (Point(1),))
+    assert d.take_uploads(0.0, reachable={1, 2, 3}) == []
+    (upload,) = d.take_uploads(1.0, reachable={1, 2, 3, 4})
+    assert upload.system_id == 4
