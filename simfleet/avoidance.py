@@ -1,8 +1,23 @@
 """Reactive obstacle avoidance (paper section 2.4): turn away from what the sensors see.
 
-An alert adds or subtracts 90 degrees to the line-of-sight heading command
-(the smoothing filter downstream makes that a gradual turn); with no alert
-the offset is zero and line of sight resumes.
+An alert adds or subtracts 90 degrees to the heading command (the smoothing
+filter downstream makes that a gradual turn); once the sensors are clear
+again line of sight resumes. Reacting only to the instant's reading is not
+enough when vehicles meet obstacles from every angle, often while turning,
+so the fleet step (:mod:`simfleet.sim`) keeps a little state per vehicle
+(:func:`avoidance_step`):
+
+- the turn side is chosen when an alert starts (:func:`heading_offset_rad`,
+  the paper's rule) and kept while the obstacle stays on the side it was
+  seen on, or in both sectors: a circle straddling the nose does not flip
+  the turn from one side to the other as the nearer edge changes. It changes
+  only when the sector on the side being turned to alerts alone (something
+  new there, or a moving obstacle crossing ahead to that side);
+- after the sensors clear, the avoidance heading is held a little longer:
+  half the last alert range (the largest distance still to go, along the
+  track, before anything seen within a 60 deg sector is abeam) plus
+  :data:`HOLD_MARGIN_M`. Turning back at once would swing the nose back into
+  an obstacle still ahead of the beam, which the sectors no longer see.
 """
 
 from __future__ import annotations
@@ -17,9 +32,13 @@ from simfleet.sensors import ProximityReading
 
 AVOIDANCE_OFFSET_RAD = math.pi / 2.0
 
+#: Distance flown on the avoidance heading after the sensors clear, beyond half
+#: the last alert range, metres.
+HOLD_MARGIN_M = 100.0
+
 
 def heading_offset_rad(reading: ProximityReading) -> NDArray[np.float64]:
-    """Heading offset for each vehicle: +90 deg (turn starboard), -90 deg (port) or 0.
+    """Offset for each vehicle as an alert starts: +90 deg (turn starboard), -90 (port) or 0.
 
     Obstacle to starboard -> turn port, and the reverse. When both sectors
     alert, turn away from the nearer edge; on an exact tie (an obstacle dead
@@ -37,3 +56,52 @@ def _offset(port_range_m: float, starboard_range_m: float) -> float:
 #: The same rule for one vehicle, for the fleet step.
 offset_kernel = kernel(_offset)
 _offset_ufunc = ufunc("float64(float64, float64)", _offset)
+
+
+def _avoidance_step(
+    side: float,
+    hold_m: float,
+    port_range_m: float,
+    starboard_range_m: float,
+    distance_flown_m: float,
+) -> tuple[float, float]:
+    """(side, hold_m) after one control period: side +1 turns starboard, -1 port, 0 none.
+
+    `hold_m` is the distance still to fly on the avoidance heading once the
+    sensors are clear; `distance_flown_m` is what the vehicle flew since the
+    last call.
+    """
+    nearest = min(port_range_m, starboard_range_m)
+    if math.isinf(nearest):
+        if side == 0.0:
+            return 0.0, 0.0
+        hold_m -= distance_flown_m
+        return (side, hold_m) if hold_m > 0.0 else (0.0, 0.0)
+    only_port = math.isinf(starboard_range_m)
+    only_starboard = math.isinf(port_range_m)
+    if side == 0.0 or (side > 0.0 and only_starboard) or (side < 0.0 and only_port):
+        side = 1.0 if offset_kernel(port_range_m, starboard_range_m) > 0.0 else -1.0
+    return side, 0.5 * nearest + HOLD_MARGIN_M
+
+
+avoidance_kernel = kernel(_avoidance_step)
+
+
+def avoidance_step(
+    side: NDArray[np.float64],
+    hold_m: NDArray[np.float64],
+    reading: ProximityReading,
+    distance_flown_m: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Advance every vehicle's avoidance state (side, hold_m) by one reading (array form)."""
+    out_side = np.empty(side.shape)
+    out_hold = np.empty(side.shape)
+    for i in range(side.shape[0]):
+        out_side[i], out_hold[i] = avoidance_kernel(
+            float(side[i]),
+            float(hold_m[i]),
+            float(reading.port_range_m[i]),
+            float(reading.starboard_range_m[i]),
+            float(distance_flown_m[i]),
+        )
+    return out_side, out_hold

@@ -182,11 +182,16 @@ class HeadingFilter:
         Largest rate of change of the smoothed command, rad/s. The coordinated
         bank needed is atan(V r / g): 0.07 rad/s at 42 m/s is about 17 deg.
         The 3 s lag with a 0.07 rad/s limit turns 90 deg in about 25 s with a
-        bank of at most about 21 deg, and clears an obstacle seen 300 m ahead.
+        bank of at most about 21 deg.
+    avoidance_rate_limit_radps : float
+        The turn-rate limit while a proximity alert is active, rad/s: 0.1 rad/s
+        (a coordinated bank of about 23 deg) turns on a 420 m radius instead
+        of 600 m, which an obstacle first seen 300 m ahead needs.
     """
 
     time_constant_s: float = 3.0
     rate_limit_radps: float = 0.07
+    avoidance_rate_limit_radps: float = 0.1
 
     def per_step(self, dt_s: float) -> tuple[float, float]:
         """(gain, largest step in rad) of the filter discretised at `dt_s` seconds.

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometry.angles import wrap_pi as wrap_pi_array
-from simfleet.avoidance import offset_kernel
+from simfleet.avoidance import AVOIDANCE_OFFSET_RAD, avoidance_kernel
 from simfleet.flight_control import (
     DEFAULT_GAINS,
     DIRECTION,
@@ -98,6 +98,7 @@ class PackedConfig:
     avoidance_enabled: NDArray[np.bool_]
     filter_gain: NDArray[np.float64]
     filter_max_step_rad: NDArray[np.float64]
+    filter_avoidance_max_step_rad: NDArray[np.float64]
     orbit_radius_m: NDArray[np.float64]
 
 
@@ -114,6 +115,9 @@ def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> Packed
         avoidance_enabled=np.array([c.avoidance_enabled for c in configs], dtype=bool),
         filter_gain=np.array([c.heading_filter.per_step(control_dt_s)[0] for c in configs]),
         filter_max_step_rad=np.array([c.heading_filter.per_step(control_dt_s)[1] for c in configs]),
+        filter_avoidance_max_step_rad=np.array(
+            [c.heading_filter.avoidance_rate_limit_radps * control_dt_s for c in configs]
+        ),
         orbit_radius_m=column("orbit_radius_m"),
     )
 
@@ -157,9 +161,13 @@ class FleetState:
     heading_command_rad : ndarray, shape (n,)
         The smoothed heading command.
     heading_offset_rad : ndarray, shape (n,)
-        Avoidance offset in force.
+        Avoidance offset in force (+-pi/2 while avoiding, also while the
+        avoidance heading is held after the sensors clear; 0 otherwise).
     proximity : ProximityReading
         The last proximity-sensor reading.
+    avoidance_hold_m : ndarray, shape (n,)
+        Distance still to fly on the avoidance heading once the sensors are
+        clear, metres (:func:`simfleet.avoidance.avoidance_step`).
     """
 
     time_s: float
@@ -171,6 +179,7 @@ class FleetState:
     heading_command_rad: NDArray[np.float64]
     heading_offset_rad: NDArray[np.float64]
     proximity: ProximityReading
+    avoidance_hold_m: NDArray[np.float64]
 
 
 def trimmed_state(
@@ -194,6 +203,7 @@ def trimmed_state(
         heading_command_rad=np.array(psi_rad, dtype=np.float64),
         heading_offset_rad=np.zeros(n),
         proximity=ProximityReading.clear(n),
+        avoidance_hold_m=np.zeros(n),
     )
 
 
@@ -213,7 +223,7 @@ def control_update(
     obstacles = world.obstacles
     centre_n, centre_e = obstacles.centres_at(state.time_s)
     gains = config.gains
-    controls, integral, heading, offset, port, starboard, any_alert = _control_rows(
+    controls, integral, heading, offset, hold, port, starboard, any_alert = _control_rows(
         state.x,
         state.position_ned_m,
         state.velocity_ned_mps,
@@ -221,6 +231,7 @@ def control_update(
         state.integral,
         state.heading_command_rad,
         state.heading_offset_rad,
+        state.avoidance_hold_m,
         state.proximity.port_range_m,
         state.proximity.starboard_range_m,
         steering.north_m,
@@ -235,6 +246,7 @@ def control_update(
         config.avoidance_enabled,
         config.filter_gain,
         config.filter_max_step_rad,
+        config.filter_avoidance_max_step_rad,
         config.orbit_radius_m,
         centre_n,
         centre_e,
@@ -256,6 +268,7 @@ def control_update(
         heading_command_rad=heading,
         heading_offset_rad=offset,
         proximity=reading,
+        avoidance_hold_m=hold,
     )
 
 
@@ -285,6 +298,7 @@ def _control_rows(
     integral: NDArray[np.float64],
     heading_command_rad: NDArray[np.float64],
     heading_offset_rad: NDArray[np.float64],
+    avoidance_hold_m: NDArray[np.float64],
     port_range_m: NDArray[np.float64],
     starboard_range_m: NDArray[np.float64],
     target_north_m: NDArray[np.float64],
@@ -299,6 +313,7 @@ def _control_rows(
     avoidance_enabled: NDArray[np.bool_],
     filter_gain: NDArray[np.float64],
     filter_max_step_rad: NDArray[np.float64],
+    filter_avoidance_max_step_rad: NDArray[np.float64],
     orbit_radius_m: NDArray[np.float64],
     obstacle_north_m: NDArray[np.float64],
     obstacle_east_m: NDArray[np.float64],
@@ -313,14 +328,26 @@ def _control_rows(
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
+    NDArray[np.float64],
     bool,
 ]:
-    """:func:`control_update` for every vehicle, one compiled loop over the scalar laws."""
+    """:func:`control_update` for every vehicle, one compiled loop over the scalar laws.
+
+    Avoidance (:mod:`simfleet.avoidance`): while an alert is active the
+    command is the current heading +-90 deg, so the turn is always away from
+    the obstacle (from a turn, line of sight +-90 deg may lie on the
+    obstacle's side), flown at the higher avoidance turn-rate limit; when an
+    alert starts with the smoothed command on the other side of the nose
+    (the vehicle was turning toward the obstacle), the smoothed command
+    restarts from the nose. After the sensors clear the smoothed command is
+    held for the hold distance, then line of sight resumes.
+    """
     n = x.shape[0]
     new_controls = np.empty((n, 4))
     new_integral = np.empty((n, 4))
     heading = np.empty(n)
     offset = np.empty(n)
+    hold = np.empty(n)
     port = np.empty(n)
     starboard = np.empty(n)
     error = np.empty(4)
@@ -328,6 +355,7 @@ def _control_rows(
     any_alert = False
     for i in range(n):
         north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
+        speed_mps = math.hypot(velocity_ned_mps[i, 0], velocity_ned_mps[i, 1])
         if obstacle_radius_m.shape[0]:
             port[i], starboard[i] = proximity_kernel(
                 north,
@@ -338,17 +366,31 @@ def _control_rows(
                 obstacle_radius_m,
                 proximity_range_m[i],
             )
-            offset[i] = offset_kernel(port[i], starboard[i]) * avoidance_enabled[i]
         else:
             port[i], starboard[i] = port_range_m[i], starboard_range_m[i]
-            offset[i] = heading_offset_rad[i]
-        if orbiting[i]:
+        alert = min(port[i], starboard[i]) < math.inf
+        was = 0.0 if heading_offset_rad[i] == 0.0 else math.copysign(1.0, heading_offset_rad[i])
+        side, hold[i] = 0.0, 0.0
+        if avoidance_enabled[i]:
+            side, hold[i] = avoidance_kernel(
+                was, avoidance_hold_m[i], port[i], starboard[i], speed_mps * control_dt_s
+            )
+        offset[i] = side * AVOIDANCE_OFFSET_RAD
+        filtered = heading_command_rad[i]
+        max_step = filter_max_step_rad[i]
+        if side != 0.0 and alert:
+            if side != was and side * wrap_pi(filtered - psi) < 0.0:
+                filtered = psi
+            command = psi + offset[i]
+            max_step = filter_avoidance_max_step_rad[i]
+        elif side != 0.0:
+            command = filtered
+        elif orbiting[i]:
             command = orbit_kernel(
                 north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
             )
         else:
             rate_limit_radps = filter_max_step_rad[i] / control_dt_s
-            speed_mps = math.hypot(velocity_ned_mps[i, 0], velocity_ned_mps[i, 1])
             command = reachable_los_kernel(
                 north,
                 east,
@@ -357,12 +399,7 @@ def _control_rows(
                 target_east_m[i],
                 TURN_RADIUS_MARGIN * speed_mps / rate_limit_radps,
             )
-        heading[i] = smooth_kernel(
-            heading_command_rad[i],
-            command + offset[i],
-            filter_gain[i],
-            filter_max_step_rad[i],
-        )
+        heading[i] = smooth_kernel(filtered, command, filter_gain[i], max_step)
         error[0] = target_altitude_m[i] + position_ned_m[i, 2]
         error[1] = -x[i, _U]
         error[2] = -x[i, _V]
@@ -386,7 +423,7 @@ def _control_rows(
                 control_dt_s,
             )
         any_alert |= min(port[i], starboard[i]) < math.inf
-    return new_controls, new_integral, heading, offset, port, starboard, any_alert
+    return new_controls, new_integral, heading, offset, hold, port, starboard, any_alert
 
 
 def advance(
@@ -411,6 +448,7 @@ def advance(
         heading_command_rad=state.heading_command_rad,
         heading_offset_rad=state.heading_offset_rad,
         proximity=state.proximity,
+        avoidance_hold_m=state.avoidance_hold_m,
     )
 
 

@@ -85,7 +85,9 @@ def test_fig6_without_avoidance_the_path_passes_through_the_obstacle(dm) -> None
 
 
 def test_fig6_with_avoidance_the_path_clears_it_and_reaches_the_next_waypoint(dm) -> None:
-    clearance, reached = fly(dm, FIG6_OBSTACLE, FIG6_ROUTE, FIG6_START, True, 150.0)
+    # The detour (turn away, hold the avoidance heading until the obstacle is abeam)
+    # reaches the third waypoint about 153 s in.
+    clearance, reached = fly(dm, FIG6_OBSTACLE, FIG6_ROUTE, FIG6_START, True, 180.0)
     assert clearance > 0.0
     assert reached[:3] == [0, 1, 2]
 

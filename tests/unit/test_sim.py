@@ -80,6 +80,7 @@ def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant(d
             integral=commanded.integral,
             heading_command_rad=commanded.heading_command_rad,
             heading_offset_rad=commanded.heading_offset_rad,
+            avoidance_hold_m=commanded.avoidance_hold_m,
             proximity=commanded.proximity,
         )
         gap = np.linalg.norm(discrete.position_ned_m - continuous.position_ned_m)
