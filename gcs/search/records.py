@@ -1,15 +1,14 @@
 """What the search core hands out: waypoints, target estimates and decision events.
 
 Every event is a frozen dataclass with a ``kind`` and the simulated time ``now_s`` at
-which the decision was taken; :meth:`to_record` gives the flat dict the ground station
-appends to ``events.jsonl``.
+which the decision was taken; the ground station appends it to ``events.jsonl`` with
+:func:`gcs.run_log.event_record`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 
 @dataclass(frozen=True)
@@ -71,13 +70,9 @@ class TargetEstimate:
 
 
 class _Event:
-    """Mixin of the decision events: a kind and a flat record."""
+    """Mixin of the decision events: a short kind to filter them by."""
 
     kind: ClassVar[str]
-
-    def to_record(self) -> dict[str, Any]:
-        """A JSON-ready dict of the event, with its ``kind`` first."""
-        return {"kind": self.kind, **dataclasses.asdict(self)}  # type: ignore[call-overload]
 
 
 @dataclass(frozen=True)

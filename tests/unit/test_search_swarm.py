@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
+from gcs.run_log import event_record
 from gcs.search import SearchArea, SearchConfig, SearchStrategy, make_strategy
 from gcs.search.chromosome import ChromosomeGrid, mutate
 from gcs.search.pinpoint import BestGuess, adaptive_mutation_rate, improve_best_guess
@@ -332,7 +333,7 @@ def test_same_seed_same_run() -> None:
     def trace() -> list:
         f = fleet(fitness_sigma=0.02)
         f.run_until(lambda: f.now_s > 250.0, 250.0)
-        return [e.to_record() for e in f.events]
+        return [event_record(e.now_s, e) for e in f.events]
 
     assert trace() == trace()
 
@@ -340,8 +341,8 @@ def test_same_seed_same_run() -> None:
 def test_events_are_json_records_with_a_kind() -> None:
     f = fleet()
     f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 1200.0)
-    records = [e.to_record() for e in f.events]
+    records = [event_record(e.now_s, e) for e in f.events]
     kinds = {r["kind"] for r in records}
-    assert {"entered_area", "detection", "role_change", "estimate", "pinpointed"} <= kinds
+    assert {"EnteredArea", "Detection", "RoleChange", "EstimateUpdate", "Pinpointed"} <= kinds
     assert all("now_s" in r for r in records)
     json.dumps(records)
