@@ -58,10 +58,27 @@ class Area:
     def area_m2(self) -> float:
         return self.size_north_m * self.size_east_m
 
+    def __post_init__(self) -> None:
+        if not (self.north_m[0] < self.north_m[1] and self.east_m[0] < self.east_m[1]):
+            raise ValueError(f"empty area {self.north_m} x {self.east_m}")
+
     def contains(self, north_m: float, east_m: float) -> bool:
+        """Whether a point lies in the area (edges included)."""
         return (
             self.north_m[0] <= north_m <= self.north_m[1]
             and self.east_m[0] <= east_m <= self.east_m[1]
+        )
+
+    def nearest_inside(self, north_m: float, east_m: float, inset_m: float) -> tuple[float, float]:
+        """The point of the area shrunk by `inset_m` that is nearest to a given point.
+
+        The inset is capped at half the area's extent so the shrunk area never inverts.
+        """
+        inset_n = min(inset_m, 0.5 * self.size_north_m)
+        inset_e = min(inset_m, 0.5 * self.size_east_m)
+        return (
+            min(max(north_m, self.north_m[0] + inset_n), self.north_m[1] - inset_n),
+            min(max(east_m, self.east_m[0] + inset_e), self.east_m[1] - inset_e),
         )
 
 

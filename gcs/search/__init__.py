@@ -5,13 +5,12 @@ in; waypoints, target estimates and decision events come out. See
 :mod:`gcs.search.strategy` for the interface the ground station's loop drives.
 """
 
-from gcs.search.config import PinpointCriterion, SearchArea, SearchConfig
+from gcs.search.config import PinpointCriterion, SearchConfig
 from gcs.search.records import SearchEvent, TargetEstimate, Waypoint
 from gcs.search.strategy import SearchStrategy, SwarmSearch, make_strategy
 
 __all__ = [
     "PinpointCriterion",
-    "SearchArea",
     "SearchConfig",
     "SearchEvent",
     "SearchStrategy",

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gcs.search.config import SearchArea
 from gcs.search.coverage import Coverage
+from protocol.mission_file import Area
 
 Point = tuple[float, float]
 
@@ -29,7 +29,7 @@ class LawnmowerSearch:
 
     Parameters
     ----------
-    area : SearchArea
+    area : Area
         The search area.
     vehicle_ids : sequence of int
         The fleet, in the order the strips are handed out (west to east).
@@ -41,7 +41,7 @@ class LawnmowerSearch:
 
     def __init__(
         self,
-        area: SearchArea,
+        area: Area,
         vehicle_ids: Sequence[int],
         scan_radius_m: float,
         acceptance_radius_m: float,
@@ -116,7 +116,7 @@ class RandomSearch:
 
     Parameters
     ----------
-    area : SearchArea
+    area : Area
         The search area.
     coverage : Coverage
         The searched area, shared with the strategy that records the readings.
@@ -124,7 +124,7 @@ class RandomSearch:
         The strategy's seeded generator.
     """
 
-    def __init__(self, area: SearchArea, coverage: Coverage, rng: np.random.Generator) -> None:
+    def __init__(self, area: Area, coverage: Coverage, rng: np.random.Generator) -> None:
         self._area = area
         self._coverage = coverage
         self._rng = rng

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.search.config import SearchArea
+from protocol.mission_file import Area
 
 MAX_MUTATION_RATE = 0.5
 """Per-bit flip probability of the blind search: makes the child uniform over the grid."""
@@ -28,13 +28,13 @@ class ChromosomeGrid:
 
     Parameters
     ----------
-    area : SearchArea
+    area : Area
         The area the grid covers.
     bits_per_axis : int
         Bits per axis; the chromosome has twice as many.
     """
 
-    area: SearchArea
+    area: Area
     bits_per_axis: int
 
     @property

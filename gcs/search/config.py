@@ -11,43 +11,6 @@ STRATEGIES = ("paper", "lawnmower", "random")
 
 
 @dataclass(frozen=True)
-class SearchArea:
-    """Rectangular search area in the local NED frame, metres.
-
-    Parameters
-    ----------
-    north_m, east_m : tuple of float
-        (low, high) bounds per axis, metres from the mission origin; low < high.
-    """
-
-    north_m: tuple[float, float]
-    east_m: tuple[float, float]
-
-    def __post_init__(self) -> None:
-        if not (self.north_m[0] < self.north_m[1] and self.east_m[0] < self.east_m[1]):
-            raise ValueError(f"empty search area {self.north_m} x {self.east_m}")
-
-    def contains(self, north_m: float, east_m: float) -> bool:
-        """Whether a point lies in the area (edges included)."""
-        return (
-            self.north_m[0] <= north_m <= self.north_m[1]
-            and self.east_m[0] <= east_m <= self.east_m[1]
-        )
-
-    def nearest_inside(self, north_m: float, east_m: float, inset_m: float) -> tuple[float, float]:
-        """The point of the area shrunk by `inset_m` that is nearest to a given point.
-
-        The inset is capped at half the area's extent so the shrunk area never inverts.
-        """
-        inset_n = min(inset_m, 0.5 * (self.north_m[1] - self.north_m[0]))
-        inset_e = min(inset_m, 0.5 * (self.east_m[1] - self.east_m[0]))
-        return (
-            min(max(north_m, self.north_m[0] + inset_n), self.north_m[1] - inset_n),
-            min(max(east_m, self.east_m[0] + inset_e), self.east_m[1] - inset_e),
-        )
-
-
-@dataclass(frozen=True)
 class PinpointCriterion:
     """When a target's centre estimate counts as pinpointed (all must hold).
 
@@ -86,7 +49,7 @@ class SearchConfig:
 
     Parameters
     ----------
-    area : SearchArea
+    area : Area
         The search area.
     vehicle_ids : tuple of int
         MAVLink system ids of the fleet.
@@ -116,7 +79,7 @@ class SearchConfig:
         When an estimate counts as pinpointed.
     """
 
-    area: SearchArea
+    area: Area
     vehicle_ids: tuple[int, ...]
     strategy: str = "paper"
     seed: int = 0
@@ -151,9 +114,7 @@ class SearchConfig:
     ) -> SearchConfig:
         """Build from a loaded mission's area and search sections (see protocol.mission_file)."""
         return cls(
-            area=SearchArea(
-                north_m=(area.north_m[0], area.north_m[1]), east_m=(area.east_m[0], area.east_m[1])
-            ),
+            area=area,
             vehicle_ids=tuple(vehicle_ids),
             strategy=search.strategy,
             seed=search.seed,

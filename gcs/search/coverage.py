@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.search.chromosome import ChromosomeGrid
-from gcs.search.config import SearchArea
+from protocol.mission_file import Area
 
 
 class CellRaster:
@@ -22,13 +22,13 @@ class CellRaster:
 
     Parameters
     ----------
-    area : SearchArea
+    area : Area
         The area; cell centres sit half a cell in from its edges.
     n_north, n_east : int
         Cells per axis.
     """
 
-    def __init__(self, area: SearchArea, n_north: int, n_east: int) -> None:
+    def __init__(self, area: Area, n_north: int, n_east: int) -> None:
         self._north_lo_m, self._east_lo_m = area.north_m[0], area.east_m[0]
         self._cell_north_m = (area.north_m[1] - area.north_m[0]) / n_north
         self._cell_east_m = (area.east_m[1] - area.east_m[0]) / n_east

@@ -10,11 +10,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid, mutate
-from gcs.search.config import SearchArea
 from gcs.search.pinpoint import adaptive_mutation_rate
+from protocol.mission_file import Area
 
-GRID = ChromosomeGrid(SearchArea(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0)), bits_per_axis=4)
-ODD_GRID = ChromosomeGrid(SearchArea(north_m=(-500.0, 2500.0), east_m=(100.0, 900.0)), 3)
+GRID = ChromosomeGrid(Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0)), bits_per_axis=4)
+ODD_GRID = ChromosomeGrid(Area(north_m=(-500.0, 2500.0), east_m=(100.0, 900.0)), 3)
 grids = st.sampled_from([GRID, ODD_GRID])
 
 

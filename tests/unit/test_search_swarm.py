@@ -16,13 +16,14 @@ import numpy as np
 import pytest
 
 from gcs.run_log import event_record
-from gcs.search import SearchArea, SearchConfig, SearchStrategy, make_strategy
+from gcs.search import SearchConfig, SearchStrategy, make_strategy
 from gcs.search.chromosome import ChromosomeGrid, mutate
 from gcs.search.pinpoint import BestGuess, adaptive_mutation_rate, improve_best_guess
 from gcs.search.records import Detection, Pinpointed, RoleChange
 from geometry.circles import fitness
+from protocol.mission_file import Area
 
-AREA = SearchArea(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
 PAPER_TARGET = (2600.0, 2900.0)
 SPEED_MPS = 42.08
 DT_S = 0.2

@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.search.chromosome import ChromosomeGrid
-from gcs.search.config import SearchArea
 from gcs.search.coverage import CellRaster, Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
+from protocol.mission_file import Area
 
-AREA = SearchArea(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
 GRID = ChromosomeGrid(AREA, 4)
 
 
@@ -24,7 +24,7 @@ def paper_search(seed: int) -> tuple[TabooEvolutionarySearch, TabooList, Coverag
 
 
 def test_disk_marks_exactly_the_cell_centres_within_the_radius_edge_included() -> None:
-    raster = CellRaster(SearchArea((0.0, 10.0), (0.0, 10.0)), 10, 10)
+    raster = CellRaster(Area((0.0, 10.0), (0.0, 10.0)), 10, 10)
     raster.add_disk(4.5, 4.5, 2.0)
     centres = np.arange(10) + 0.5
     expected = np.hypot(centres[:, None] - 4.5, centres[None, :] - 4.5) <= 2.0
