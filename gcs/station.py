@@ -62,6 +62,9 @@ LEAN_STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
     mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: 0.0,
+    # The vehicles also send PROXIMITY_STATE at once on every change of alert
+    # (while its rate is above 0), which is all the station logs from it.
+    mavlink.MAVLINK_MSG_ID_PROXIMITY_STATE: 1.0,
 }
 
 

@@ -14,6 +14,12 @@ probabilities, base latency plus uniform jitter, and a reorder probability
 so later ones overtake it). All randomness comes from one seeded numpy
 ``Generator``, and ties are broken by a counter, so a run is a pure function
 of the seed and the inputs.
+
+Each node's next deadline (``Node.get_timer``) is read for every node when
+``advance_to`` starts, then again only for the node that just received a
+datagram or handled a timer: a node's deadline may change through its own
+inputs, or through calls the caller makes between two ``advance_to`` calls,
+not through another node's traffic.
 """
 
 from __future__ import annotations
@@ -68,6 +74,14 @@ class _Attachment:
     address: Address
     outputs: tuple[Address, ...]
     next_timer_check_s: float = -np.inf
+    #: The node's next deadline as last read (inf: none), floored at ``next_timer_check_s``.
+    deadline_s: float = np.inf
+
+    def refresh(self) -> None:
+        deadline = self.node.get_timer()
+        self.deadline_s = (
+            np.inf if deadline is None else max(float(deadline), self.next_timer_check_s)
+        )
 
 
 class LockstepNetwork:
@@ -121,6 +135,10 @@ class LockstepNetwork:
         if t_s < self.now_s:
             raise ValueError(f"time runs forward: {t_s} < {self.now_s}")
         self.flush()
+        # Deadlines are read once here (the caller may have touched any node since)
+        # and then again only for the node that just received or handled a timer.
+        for att in self._nodes.values():
+            att.refresh()
         while True:
             t_next, att = self._next_timer()
             t_deliver = self._queue[0][0] if self._queue else np.inf
@@ -136,6 +154,7 @@ class LockstepNetwork:
                 self.counters.delivered += 1
                 target.node.receive_datagram(data, src, self.now_s)
                 self._pump(target)
+                target.refresh()
             else:
                 assert att is not None
                 self.now_s = max(self.now_s, t_next)
@@ -145,6 +164,7 @@ class LockstepNetwork:
                 if deadline is not None and deadline <= self.now_s:
                     # A service that does not move its deadline must not spin the loop.
                     att.next_timer_check_s = self.now_s + _MIN_STEP_S
+                att.refresh()
         self.now_s = t_s
 
     def run_until(
@@ -167,12 +187,8 @@ class LockstepNetwork:
     def _next_timer(self) -> tuple[float, _Attachment | None]:
         best, best_att = np.inf, None
         for att in self._nodes.values():
-            deadline = att.node.get_timer()
-            if deadline is None:
-                continue
-            deadline = max(deadline, att.next_timer_check_s)
-            if deadline < best:
-                best, best_att = deadline, att
+            if att.deadline_s < best:
+                best, best_att = att.deadline_s, att
         return float(best), best_att
 
     def _pump(self, att: _Attachment) -> None:
