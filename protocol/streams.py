@@ -20,6 +20,14 @@ wants waking (``get_timer()``). Hosted in a ``Node``, its ``handle_timer``
 either builds and sends the due messages itself through a ``build``
 callback (message id and time to a message, or None to skip), or, without
 one, raises a ``StreamsDue`` event for the owner to act on.
+
+Falling behind: ``due(now_s)`` with a ``now_s`` more than one interval past
+a stream's next time yields that stream once and restarts its schedule at
+``now_s`` (no catch-up burst after a stall). A host that wants every
+message of the rate in spite of waking late (a fleet under speedup) serves
+the node at each deadline in turn, ``get_timer()`` then ``handle_timer`` at
+that time, and bounds how far back it goes (``EndpointGroup`` in
+``protocol.links.udp``): each message then carries its scheduled time.
 """
 
 from __future__ import annotations
@@ -102,6 +110,7 @@ class StreamScheduler(Microservice):
             int(msg_id): _Stream(float(hz), _interval(float(hz)), start_s)
             for msg_id, hz in defaults_hz.items()
         }
+        self._next_due_s = self._earliest()
 
     # -- queries ----------------------------------------------------------------
     def offers(self, msg_id: int) -> bool:
@@ -135,6 +144,7 @@ class StreamScheduler(Microservice):
             return False
         s.interval_s = _interval(rate_hz)
         s.next_s = now_s
+        self._next_due_s = self._earliest()
         return True
 
     def set_message_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
@@ -151,6 +161,7 @@ class StreamScheduler(Microservice):
         else:
             return False
         s.next_s = now_s
+        self._next_due_s = self._earliest()
         return True
 
     def handle_request_data_stream(self, msg: MAVLinkMessage, now_s: float) -> None:
@@ -167,6 +178,9 @@ class StreamScheduler(Microservice):
     # -- scheduling -------------------------------------------------------------
     def due(self, now_s: float) -> list[int]:
         """Message ids due at ``now_s``, in id order; advances their schedules."""
+        nxt = self._next_due_s
+        if nxt is None or nxt > now_s:
+            return []
         out: list[int] = []
         for msg_id, s in self._streams.items():
             if s.interval_s is not None and s.next_s <= now_s:
@@ -175,14 +189,18 @@ class StreamScheduler(Microservice):
                 if s.next_s <= now_s:  # no catch-up burst after a stall
                     s.next_s = now_s + s.interval_s
         out.sort()
+        self._next_due_s = self._earliest()
         return out
 
-    def get_timer(self) -> float | None:
+    def _earliest(self) -> float | None:
         best: float | None = None
         for s in self._streams.values():
             if s.interval_s is not None and (best is None or s.next_s < best):
                 best = s.next_s
         return best
+
+    def get_timer(self) -> float | None:
+        return self._next_due_s
 
     def handle_timer(self, now_s: float) -> None:
         ids = self.due(now_s)

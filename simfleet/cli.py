@@ -8,6 +8,8 @@ code it drives never sees a file or a mission object.
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -217,11 +219,18 @@ def _up(args: argparse.Namespace) -> int:
         quiet=args.quiet,
     )
     try:
-        return run_up(host, options)
+        status = run_up(host, options)
     except OSError as exc:
         raise UsageError(
             f"cannot open UDP {args.bind}:{args.base_port}+i: {exc.strerror}"
         ) from None
+    # Sockets are closed and truth.json written: end now. The interpreter's own
+    # teardown (numba, scipy, numpy) takes 0.5-1.8 s here, past the second the
+    # stop is allowed; nothing left needs it.
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

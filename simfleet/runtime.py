@@ -1,8 +1,15 @@
 """``simfleet up``: the fleet on real UDP, in simulated time ``speedup`` x the wall clock.
 
 Vehicle ``i`` gets its own UDP endpoint on ``base_port + i``; it answers
-every peer it hears from and also sends to each ``--out``. One task steps
-the simulation whenever simulated time has moved a control period on.
+every peer it hears from and also sends to each ``--out``. The endpoints
+form one ``EndpointGroup``: they only receive, and one task does the rest,
+stepping the simulation whenever simulated time has moved a control period
+on and serving every vehicle's timers (telemetry, heartbeats, mission
+retries) at their deadlines. A task per vehicle cost more than the
+simulation itself at 200 vehicles; and at a high speedup, when the loop
+wakes late, each deadline missed is still served at its own simulated time,
+so streams keep their rate in simulated time (catch-up bounded, see
+``EndpointGroup``).
 
 Simulated time follows the wall clock times ``speedup``, but never runs
 more than one control period ahead of the simulation: when the machine
@@ -18,11 +25,11 @@ import json
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.links.udp import UdpEndpoint
+from protocol.links.udp import EndpointGroup
 from protocol.node import Address
 from simfleet.fleet_host import FleetHost
 
@@ -71,76 +78,125 @@ class UpOptions:
 async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) -> None:
     """Run the fleet on UDP until ``stop`` is set; writes truth.json when asked."""
     clock = SimClock(host, options.speedup, time.monotonic)
-    endpoints: list[UdpEndpoint] = []
+    group = EndpointGroup(clock=clock, time_scale=options.speedup)
     try:
         for vehicle in host.vehicles:
             # Peers heartbeat at 1 Hz of *their* clock, the wall clock: a peer stays
             # known for 10 wall seconds of silence, whatever the speedup.
             vehicle.peer_timeout_s = PEER_TIMEOUT_WALL_S * options.speedup
-            endpoints.append(
-                await UdpEndpoint.open(
-                    vehicle,
-                    options.bind_host,
-                    options.base_port + vehicle.system_id,
-                    outputs=options.outputs,
-                    clock=clock,
-                    time_scale=options.speedup,
-                )
+            await group.open(
+                vehicle,
+                options.bind_host,
+                options.base_port + vehicle.system_id,
+                outputs=options.outputs,
             )
         if not options.quiet:
-            for ep in endpoints:
+            for ep in group.endpoints:
                 host_, port = ep.local_address
                 print(f"vehicle {ep.node.system_id}: udp {host_}:{port}", flush=True)
             outs = ", ".join(f"{h}:{p}" for h, p in options.outputs) or "none"
             print(f"sending to {outs}; speedup {options.speedup:g}; Ctrl-C stops", flush=True)
-        await _step_until(host, clock, endpoints, options, stop)
+        await _run(host, clock, group, options, stop)
     finally:
-        for ep in endpoints:
-            await ep.close()
+        await group.close()
         if options.truth_out is not None:
             options.truth_out.parent.mkdir(parents=True, exist_ok=True)
             options.truth_out.write_text(json.dumps(host.truth(), indent=1))
 
 
-async def _step_until(
+async def _run(
     host: FleetHost,
     clock: SimClock,
-    endpoints: Sequence[UdpEndpoint],
+    group: EndpointGroup,
     options: UpOptions,
     stop: asyncio.Event,
 ) -> None:
+    """The one loop: steps the simulation and serves every vehicle's timers.
+
+    Telemetry between two steps is built from the earlier step's state (position
+    extrapolated), so the deadlines before a step's end are served before it is
+    taken; each deadline at its own simulated time, however late the loop woke.
+    """
     dt = host.control_dt_s
+    speedup = options.speedup
+    waker = _Waker(stop, group)
+    waker.install()
     wall_start, sim_start = time.monotonic(), host.time_s
     next_status = wall_start + options.status_period_s
     behind = False
-    while not stop.is_set():
-        target = clock.free_running_s()
-        if host.advance_to(target):
-            for ep in endpoints:
-                ep.wake()
-        # More than a few steps behind: the machine cannot keep up. Slow time down
-        # (rebase) rather than burst through the backlog.
-        if target - host.time_s > 5 * dt:
-            behind = True
-            clock.rebase()
-        now = time.monotonic()
-        if not options.quiet and now >= next_status:
-            next_status = now + options.status_period_s
-            achieved = (host.time_s - sim_start) / max(now - wall_start, 1e-9)
-            print(_status(host, endpoints, options.speedup, achieved, behind), flush=True)
-            behind = False
-        delay = (host.time_s + dt - clock.free_running_s()) / options.speedup
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(stop.wait(), max(0.0, delay))
+    try:
+        while not stop.is_set():
+            target = clock.free_running_s()
+            # More than a few steps behind: the machine cannot keep up. Slow time down
+            # (rebase) rather than burst through the backlog.
+            if target - host.time_s > _MAX_BACKLOG_STEPS * dt:
+                behind = True
+                clock.rebase()
+                target = clock.free_running_s()
+            while host.time_s + dt <= target + _EPSILON_S:
+                group.serve(host.time_s + dt - _EPSILON_S, before=True)
+                host.step()
+                group.flush()  # what the step queued (alerts, items reached)
+            now_s = clock()
+            deadline = group.serve(min(now_s, host.time_s + dt - _EPSILON_S), before=True)
+            now = time.monotonic()
+            if not options.quiet and now >= next_status:
+                next_status = now + options.status_period_s
+                achieved = (host.time_s - sim_start) / max(now - wall_start, 1e-9)
+                print(_status(host, group, speedup, achieved, behind), flush=True)
+                behind = False
+            wake_s = host.time_s + dt
+            if deadline is not None and deadline < wake_s:
+                wake_s = deadline
+            delay = (wake_s - clock.free_running_s()) / speedup
+            if deadline is not None and deadline <= now_s:
+                delay = max(delay, 0.001)  # a service that does not move its deadline
+            await group.sleep(min(delay, _MAX_SLEEP_WALL_S), wake_s)
+    finally:
+        waker.remove()
+
+
+#: Steps of backlog after which simulated time is slowed down (the clock rebased).
+_MAX_BACKLOG_STEPS = 5
+#: The loop wakes at least this often (wall seconds), whatever the deadlines.
+_MAX_SLEEP_WALL_S = 0.05
+_EPSILON_S = 1e-9
+
+
+class _Waker:
+    """SIGINT and SIGTERM set ``stop`` and wake the loop at once."""
+
+    def __init__(self, stop: asyncio.Event, group: EndpointGroup) -> None:
+        self.stop = stop
+        self.group = group
+        self.loop: asyncio.AbstractEventLoop | None = None
+
+    def __call__(self) -> None:
+        self.stop.set()
+        self.group.wake()
+
+    def install(self) -> None:
+        self.loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                self.loop.add_signal_handler(sig, self)
+
+    def remove(self) -> None:
+        """Back to setting ``stop`` only (a second signal while closing is harmless)."""
+        if self.loop is not None:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                    self.loop.add_signal_handler(sig, self.stop.set)
 
 
 def _status(
     host: FleetHost,
-    endpoints: Sequence[UdpEndpoint],
+    group: EndpointGroup,
     requested: float,
     achieved: float,
     behind: bool,
 ) -> str:
+    endpoints = group.endpoints
     peers = sum(len(ep.node.recent_peers()) for ep in endpoints)
     msgs_in = sum(ep.node.counters.received for ep in endpoints)
     msgs_out = sum(ep.node.counters.sent for ep in endpoints)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from geometry.frames import GeoOrigin
@@ -63,6 +63,15 @@ _DISTANCE_SENSORS = (
 )
 
 
+_GPI = m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_LPN = m.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+_ATT = m.MAVLINK_MSG_ID_ATTITUDE
+_VFR = m.MAVLINK_MSG_ID_VFR_HUD
+#: Messages stamped with the time they are sent at (position extrapolated to it).
+_KINEMATIC = frozenset({_GPI, _LPN, _ATT, _VFR, m.MAVLINK_MSG_ID_SYSTEM_TIME})
+_SENSOR_FOV_RAD = math.radians(60.0)
+_SENSOR_VFOV_RAD = math.radians(10.0)
+
 _ConfigChange = Callable[[VehicleConfig, float], VehicleConfig]
 
 
@@ -77,7 +86,7 @@ class VehicleSite:
 class _Telemetry(StreamScheduler):
     """The stream scheduler, building (possibly several) messages per due id."""
 
-    def __init__(self, build_all: Callable[[int, float], Iterator[MAVLinkMessage]]) -> None:
+    def __init__(self, build_all: Callable[[int, float], list[MAVLinkMessage]]) -> None:
         super().__init__(DEFAULT_RATES_HZ)
         self._build_all = build_all
 
@@ -146,6 +155,12 @@ class MavlinkVehicle(Node):
         )
         self._state: Telemetry = fleet.telemetry(index)
         self._alerts = (False, False)
+        self._kinematics: tuple[float, Telemetry, float, float, float, int] | None = None
+        origin = site.origin
+        # Degrees of latitude and longitude are linear in metres from the origin
+        # (GeoOrigin.to_geodetic); its radii, computed once.
+        meridian_m, parallel_m = origin._radii_m
+        self._geo = (origin.lat_deg, origin.lon_deg, meridian_m, parallel_m)
 
     # -- the simulation's side -------------------------------------------------------
     def after_step(self, state: Telemetry, reached: list[int]) -> None:
@@ -274,74 +289,96 @@ class MavlinkVehicle(Node):
         return apply
 
     # -- telemetry ---------------------------------------------------------------
-    def _build(self, msg_id: int, now_s: float) -> Iterator[MAVLinkMessage]:
+    def _build(self, msg_id: int, now_s: float) -> list[MAVLinkMessage]:
+        """The message(s) of ``msg_id`` at ``now_s`` (a fleet sends about 65 a second each)."""
         s = self._state
-        # Position and time extrapolated from the last step at the ground velocity, so
-        # 10 Hz telemetry moves smoothly between 5 Hz control steps.
-        lag_s = max(0.0, now_s - s.time_s)
-        north_m = s.north_m + s.velocity_north_mps * lag_s
-        east_m = s.east_m + s.velocity_east_mps * lag_s
-        alt_m = -(s.down_m + s.velocity_down_mps * lag_s)
-        t_ms = int(now_s * 1000.0)
-        if msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon = self.site.origin.to_degE7(north_m, east_m)
-            yield m.MAVLink_global_position_int_message(
-                t_ms, lat, lon, round(alt_m * 1000), round(alt_m * 1000),
-                _cm(s.velocity_north_mps), _cm(s.velocity_east_mps), _cm(s.velocity_down_mps),
-                round(math.degrees(s.psi_rad) % 360.0 * 100) % 36000,
-            )  # fmt: skip
-        elif msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            yield m.MAVLink_local_position_ned_message(
-                t_ms, north_m, east_m, -alt_m,
-                s.velocity_north_mps, s.velocity_east_mps, s.velocity_down_mps,
-            )  # fmt: skip
-        elif msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
-            yield m.MAVLink_attitude_message(
-                t_ms, s.phi_rad, s.theta_rad, s.psi_rad, s.p_radps, s.q_radps, s.r_radps
-            )
-        elif msg_id == m.MAVLINK_MSG_ID_VFR_HUD:
-            ground_mps = math.hypot(s.velocity_north_mps, s.velocity_east_mps)
-            yield m.MAVLink_vfr_hud_message(
-                s.u_mps, ground_mps, round(math.degrees(s.psi_rad)) % 360, 50, alt_m,
-                -s.velocity_down_mps,
-            )  # fmt: skip
-        elif msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
-            yield m.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
-        elif msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
-            yield self.mission.mission_current_message()
-        elif msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
-            yield self._home()
-        elif msg_id == m.MAVLINK_MSG_ID_SYSTEM_TIME:
-            yield m.MAVLink_system_time_message(0, t_ms)
-        elif msg_id == m.MAVLINK_MSG_ID_PRIMARY_SENSOR:
+        if msg_id in _KINEMATIC:
+            # Position and time extrapolated from the last step at the ground velocity, so
+            # 10 Hz telemetry moves smoothly between 5 Hz control steps. The four 10 Hz
+            # messages are due together: the extrapolation is done once per time.
+            k = self._kinematics
+            if k is None or k[0] != now_s or k[1] is not s:
+                lag_s = now_s - s.time_s if now_s > s.time_s else 0.0
+                k = self._kinematics = (
+                    now_s,
+                    s,
+                    s.north_m + s.velocity_north_mps * lag_s,
+                    s.east_m + s.velocity_east_mps * lag_s,
+                    -(s.down_m + s.velocity_down_mps * lag_s),
+                    int(now_s * 1000.0),
+                )
+            _, _, north_m, east_m, alt_m, t_ms = k
+            if msg_id == _GPI:
+                lat, lon = self._to_degE7(north_m, east_m)
+                alt_mm = round(alt_m * 1000)
+                return [m.MAVLink_global_position_int_message(
+                    t_ms, lat, lon, alt_mm, alt_mm,
+                    _cm(s.velocity_north_mps), _cm(s.velocity_east_mps), _cm(s.velocity_down_mps),
+                    round(math.degrees(s.psi_rad) % 360.0 * 100) % 36000,
+                )]  # fmt: skip
+            if msg_id == _LPN:
+                return [m.MAVLink_local_position_ned_message(
+                    t_ms, north_m, east_m, -alt_m,
+                    s.velocity_north_mps, s.velocity_east_mps, s.velocity_down_mps,
+                )]  # fmt: skip
+            if msg_id == _ATT:
+                return [m.MAVLink_attitude_message(
+                    t_ms, s.phi_rad, s.theta_rad, s.psi_rad, s.p_radps, s.q_radps, s.r_radps
+                )]  # fmt: skip
+            if msg_id == _VFR:
+                ground_mps = math.hypot(s.velocity_north_mps, s.velocity_east_mps)
+                return [m.MAVLink_vfr_hud_message(
+                    s.u_mps, ground_mps, round(math.degrees(s.psi_rad)) % 360, 50, alt_m,
+                    -s.velocity_down_mps,
+                )]  # fmt: skip
+            return [m.MAVLink_system_time_message(0, t_ms)]
+        if msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
+            return [m.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)]
+        if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return [self.mission.mission_current_message()]
+        if msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
+            return [self._home()]
+        if msg_id == m.MAVLINK_MSG_ID_PRIMARY_SENSOR:
             # The reading as taken at the step: fitness belongs to that exact position.
-            lat, lon = self.site.origin.to_degE7(s.north_m, s.east_m)
-            yield m.MAVLink_primary_sensor_message(
+            lat, lon = self._to_degE7(s.north_m, s.east_m)
+            return [m.MAVLink_primary_sensor_message(
                 int(s.time_s * 1000.0), lat, lon, s.north_m, s.east_m, s.fitness,
                 self.fleet.config(self.index).scan_radius_m,
-            )  # fmt: skip
-        elif msg_id == m.MAVLINK_MSG_ID_PROXIMITY_STATE:
+            )]  # fmt: skip
+        if msg_id == m.MAVLINK_MSG_ID_PROXIMITY_STATE:
             p = s.proximity
-            yield m.MAVLink_proximity_state_message(
+            return [m.MAVLink_proximity_state_message(
                 int(s.time_s * 1000.0), int(p.port_alert), int(p.starboard_alert),
                 math.nan if p.port_range_m is None else p.port_range_m,
                 math.nan if p.starboard_range_m is None else p.starboard_range_m,
                 self.fleet.config(self.index).proximity_range_m,
                 math.degrees(p.heading_offset_rad),
-            )  # fmt: skip
-        elif msg_id == m.MAVLINK_MSG_ID_DISTANCE_SENSOR:
+            )]  # fmt: skip
+        if msg_id == m.MAVLINK_MSG_ID_DISTANCE_SENSOR:
             p = s.proximity
             max_cm = round(self.fleet.config(self.index).proximity_range_m * 100)
+            t_ms = int(s.time_s * 1000.0)
+            out = []
             for (sensor_id, orientation), range_m in zip(
                 _DISTANCE_SENSORS, (p.port_range_m, p.starboard_range_m), strict=True
             ):
                 # Nothing in range reads as max + 1 cm, the convention for "clear".
                 current_cm = max_cm + 1 if range_m is None else round(range_m * 100)
-                yield m.MAVLink_distance_sensor_message(
-                    int(s.time_s * 1000.0), 1, max_cm, min(current_cm, 65535),
+                out.append(m.MAVLink_distance_sensor_message(
+                    t_ms, 1, max_cm, min(current_cm, 65535),
                     m.MAV_DISTANCE_SENSOR_RADAR, sensor_id, orientation, 255,
-                    math.radians(60.0), math.radians(10.0),
-                )  # fmt: skip
+                    _SENSOR_FOV_RAD, _SENSOR_VFOV_RAD,
+                ))  # fmt: skip
+            return out
+        return []
+
+    def _to_degE7(self, north_m: float, east_m: float) -> tuple[int, int]:
+        """``site.origin.to_degE7`` with the origin's radii computed once."""
+        lat0, lon0, meridian_m, parallel_m = self._geo
+        return (
+            round((lat0 + math.degrees(north_m / meridian_m)) * 1e7),
+            round((lon0 + math.degrees(east_m / parallel_m)) * 1e7),
+        )
 
     def _home(self) -> MAVLinkMessage:
         lat, lon = self.site.origin.to_degE7(0.0, 0.0)

@@ -19,6 +19,19 @@ wall seconds (at most ``max_sleep_s``, so a clock that jumps is noticed).
 Whoever changes the node's services outside a datagram or timer (e.g. a
 vehicle step queueing telemetry) calls ``flush()`` or ``wake()``.
 ``close()`` (or ``async with``) stops the pump and closes the socket.
+
+Many nodes in one process (a simulated fleet): an ``EndpointGroup`` opens
+one socket per node but runs no task per node. Its endpoints only receive
+(and flush what a datagram's answer queued); the group's owner runs the one
+timer loop: ``serve(until_s)`` serves every node's timers due by then, each
+deadline at its own time (so a stream served late still yields every
+message of its rate, with its own timestamp), flushes, and returns the
+earliest next deadline; ``sleep(delay_wall_s)`` waits, cut short by
+``wake()`` or by a datagram that moved a node's deadline earlier than the
+planned wake-up. Catch-up is bounded: a deadline more than
+``max_catch_up_wall_s`` (wall seconds, times ``time_scale`` in the clock's
+seconds) before ``until_s`` is served at the edge of that window, so what is
+older is dropped by the services' own no-burst rules.
 """
 
 from __future__ import annotations
@@ -36,6 +49,8 @@ from protocol.node import Address, Node
 log = logging.getLogger(__name__)
 
 DEFAULT_MAX_SLEEP_S = 0.05
+#: An ``EndpointGroup`` catches up on deadlines at most this many wall seconds old.
+DEFAULT_MAX_CATCH_UP_WALL_S = 0.25
 
 
 def parse_host_port(text: str) -> Address:
@@ -79,6 +94,7 @@ class UdpEndpoint:
         clock: Callable[[], float] = time.monotonic,
         time_scale: float = 1.0,
         max_sleep_s: float = DEFAULT_MAX_SLEEP_S,
+        group: EndpointGroup | None = None,
     ) -> None:
         if time_scale <= 0:
             raise ValueError("time_scale must be positive")
@@ -92,6 +108,8 @@ class UdpEndpoint:
         self._task: asyncio.Task[None] | None = None
         self._wake = asyncio.Event()
         self._closed = False
+        self.group = group
+        """The group serving this endpoint's timers (None: its own pump task)."""
 
     @classmethod
     async def open(
@@ -109,14 +127,19 @@ class UdpEndpoint:
         self = cls(
             node, outputs=outputs, clock=clock, time_scale=time_scale, max_sleep_s=max_sleep_s
         )
+        await self._bind(host, port)
+        self._task = asyncio.get_running_loop().create_task(
+            self._pump(), name=f"udp-endpoint-{node.system_id}"
+        )
+        self.flush()
+        return self
+
+    async def _bind(self, host: str, port: int) -> None:
         loop = asyncio.get_running_loop()
         transport, _ = await loop.create_datagram_endpoint(
             lambda: _Protocol(self), local_addr=(host, port)
         )
         self._transport = transport
-        self._task = loop.create_task(self._pump(), name=f"udp-endpoint-{node.system_id}")
-        self.flush()
-        return self
 
     @property
     def local_address(self) -> Address:
@@ -136,9 +159,14 @@ class UdpEndpoint:
             self.counters.handler_errors += 1
             log.exception("node failed to produce datagrams")
             return
+        if not datagrams:
+            return
+        everyone: list[Address] | None = None
         for data, dest in datagrams:
             if dest is None:
-                for addr in self.node.broadcast_addresses(self.outputs, now):
+                if everyone is None:
+                    everyone = self.node.broadcast_addresses(self.outputs, now)
+                for addr in everyone:
                     self._sendto(data, addr)
             else:
                 self._sendto(data, dest)
@@ -150,7 +178,10 @@ class UdpEndpoint:
     def wake(self) -> None:
         """Re-read the node's timer (after its services changed from outside)."""
         self.flush()
-        self._wake.set()
+        if self.group is not None:
+            self.group._deadline_changed(self.node)
+        else:
+            self._wake.set()
 
     def _sendto(self, data: bytes, addr: Address) -> None:
         assert self._transport is not None
@@ -177,7 +208,10 @@ class UdpEndpoint:
         ):
             self.counters.bad_datagrams += 1
         self.flush()
-        self._wake.set()
+        if self.group is not None:
+            self.group._deadline_changed(node)
+        else:
+            self._wake.set()
 
     async def _pump(self) -> None:
         while not self._closed:
@@ -224,3 +258,119 @@ class UdpEndpoint:
         tb: TracebackType | None,
     ) -> None:
         await self.close()
+
+
+class EndpointGroup:
+    """UDP endpoints of many nodes, their timers served by one loop; see the module docstring.
+
+    ``clock`` and ``time_scale`` as for ``UdpEndpoint`` (shared by every member).
+    """
+
+    def __init__(
+        self,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        time_scale: float = 1.0,
+        max_catch_up_wall_s: float = DEFAULT_MAX_CATCH_UP_WALL_S,
+        max_rounds: int = 1000,
+    ) -> None:
+        if time_scale <= 0:
+            raise ValueError("time_scale must be positive")
+        self.clock = clock
+        self.time_scale = time_scale
+        self.catch_up_s = max_catch_up_wall_s * time_scale
+        self.max_rounds = max_rounds
+        self.endpoints: list[UdpEndpoint] = []
+        self._waiter: asyncio.Future[None] | None = None
+        self._planned_s: float | None = None
+        self._closed = False
+
+    async def open(
+        self, node: Node, host: str = "127.0.0.1", port: int = 0, *, outputs: Iterable[Address] = ()
+    ) -> UdpEndpoint:
+        """Bind ``host:port`` for ``node``; its timers are served by ``serve``."""
+        ep = UdpEndpoint(
+            node, outputs=outputs, clock=self.clock, time_scale=self.time_scale, group=self
+        )
+        await ep._bind(host, port)
+        self.endpoints.append(ep)
+        ep.flush()
+        return ep
+
+    # -- the one timer loop's steps ------------------------------------------------
+    def serve(self, until_s: float, *, before: bool = False) -> float | None:
+        """Serve every deadline ``<= until_s`` (``< until_s`` if ``before``), each at its time.
+
+        Flushes each node served; returns the earliest deadline left (None: none).
+        """
+        floor_s = until_s - self.catch_up_s
+        best: float | None = None
+        for ep in self.endpoints:
+            node = ep.node
+            deadline = node.get_timer()
+            served = 0
+            while (
+                deadline is not None
+                and (deadline < until_s if before else deadline <= until_s)
+                and served < self.max_rounds
+            ):
+                try:
+                    node.handle_timer(max(deadline, floor_s))
+                except Exception:
+                    ep.counters.handler_errors += 1
+                    log.exception("service failed on a timer")
+                    break
+                served += 1
+                deadline = node.get_timer()
+            if served:
+                ep.flush()
+            if deadline is not None and (best is None or deadline < best):
+                best = deadline
+        return best
+
+    def flush(self) -> None:
+        """Send everything every node has queued (after a change from outside)."""
+        for ep in self.endpoints:
+            ep.flush()
+
+    async def sleep(self, delay_wall_s: float, until_s: float | None = None) -> None:
+        """Wait ``delay_wall_s`` wall seconds, or less if woken.
+
+        ``until_s`` is the deadline (clock seconds) the wait is for: a datagram that
+        moves a node's deadline earlier than that ends the wait.
+        """
+        if self._closed:
+            return
+        loop = asyncio.get_running_loop()
+        waiter: asyncio.Future[None] = loop.create_future()
+        self._waiter, self._planned_s = waiter, until_s
+        handle = loop.call_later(max(0.0, delay_wall_s), _resolve, waiter)
+        try:
+            await waiter
+        finally:
+            handle.cancel()
+            self._waiter = self._planned_s = None
+
+    def wake(self) -> None:
+        """End the current ``sleep`` now."""
+        if self._waiter is not None:
+            _resolve(self._waiter)
+
+    def _deadline_changed(self, node: Node) -> None:
+        if self._waiter is None:
+            return
+        deadline = node.get_timer()
+        if deadline is not None and (self._planned_s is None or deadline < self._planned_s):
+            _resolve(self._waiter)
+
+    async def close(self) -> None:
+        """Close every endpoint (idempotent)."""
+        self._closed = True
+        self.wake()
+        for ep in self.endpoints:
+            await ep.close()
+
+
+def _resolve(waiter: asyncio.Future[None]) -> None:
+    if not waiter.done():
+        waiter.set_result(None)
