@@ -80,6 +80,67 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from gcs.campaign import (
+        MISSION_NAME,
+        CampaignError,
+        CampaignSpec,
+        load_spec,
+        parse_strategies,
+        prepare,
+        run_campaign,
+    )
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("--workers and --scheduler: choose one (the cluster has its own workers)")
+    if args.runs is not None and args.runs < 1:
+        raise UsageError(f"--runs: must be >= 1, got {args.runs}")
+    try:
+        strategies = parse_strategies(args.strategies) if args.strategies else None
+    except ValueError as exc:
+        raise UsageError(f"--strategies: {exc}") from None
+    try:
+        if args.resume is not None:
+            if args.file is not None or args.out is not None or strategies is not None:
+                raise UsageError(
+                    "--resume DIR: the folder holds the mission, strategies and seeds "
+                    "(give only --runs to extend it, --workers or --scheduler)"
+                )
+            out = Path(args.resume)
+            spec = load_spec(out)
+            mission = _load(load_mission, str(out / MISSION_NAME))
+            if args.runs is not None and args.runs > len(spec.seeds):
+                first = spec.seeds[0] if spec.seeds else mission.search.seed
+                spec.seeds = tuple(range(first, first + args.runs))
+                (out / "campaign.json").write_text(json.dumps(spec.to_json(), indent=1) + "\n")
+        else:
+            if args.file is None:
+                raise UsageError("give a mission FILE (or --resume DIR)")
+            if args.runs is None:
+                raise UsageError("--runs M: how many seeded runs per strategy")
+            mission = _load(load_mission, args.file)
+            out = Path(args.out) if args.out else Path("runs") / f"campaign-{mission.name}"
+            first = mission.search.seed
+            spec = CampaignSpec(
+                mission.name,
+                strategies or (mission.search.strategy,),
+                tuple(range(first, first + args.runs)),
+            )
+            prepare(out, Path(args.file), mission, spec)
+        outcome = run_campaign(
+            mission, spec, out, workers=args.workers, scheduler=args.scheduler,
+            run_folders=args.run_folders, progress=sys.stderr,
+        )  # fmt: skip
+    except CampaignError as exc:
+        raise UsageError(str(exc)) from None
+    print((out / "summary.md").read_text().split("\n\n", 2)[2].split("\n\n")[0])
+    print(f"{outcome.ran} runs in {outcome.wall_time_s:.1f} s; wrote {out}/campaign.csv, "
+          "summary.md, campaign.png")  # fmt: skip
+    return 0
+
+
 def _load(loader: Callable[[str], T], path: str) -> T:
     try:
         return loader(path)
@@ -131,6 +192,43 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
     run_cmd.set_defaults(run=_run)
+
+    camp = commands.add_parser(
+        "campaign",
+        help="run many seeded lockstep missions per strategy; table, summary and plot",
+        description=(
+            "Fly M seeded missions per strategy in lockstep (the full GCS and fleet, real "
+            "MAVLink encoding over the in-memory link; seeds S..S+M-1 from the mission's "
+            "search.seed; targets drawn per seed where the file says random_targets). Writes "
+            "DIR/campaign.csv (a row per run, appended as each ends), summary.md and "
+            "campaign.png (detection probability over time against the coverage bound). "
+            "Local process pool by default; --scheduler runs on a Dask distributed cluster. "
+            "A row is the same for a seed wherever it runs."
+        ),
+    )
+    camp.add_argument("file", nargs="?", metavar="FILE", help="mission file (YAML)")
+    camp.add_argument("--runs", type=int, metavar="M", help="seeded runs per strategy")
+    camp.add_argument(
+        "--strategies", metavar="LIST",
+        help="comma-separated: paper,lawnmower,random (default: the mission's)",
+    )  # fmt: skip
+    camp.add_argument(
+        "--workers", type=int, metavar="W", help="local processes (default: one per core)"
+    )
+    camp.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786"
+    )
+    camp.add_argument(
+        "--out", metavar="DIR", help="campaign folder (default runs/campaign-<mission name>)"
+    )
+    camp.add_argument(
+        "--resume", metavar="DIR", help="continue the campaign in DIR; finished seeds are kept"
+    )
+    camp.add_argument(
+        "--run-folders", action="store_true",
+        help="also write DIR/runs/<strategy>-<seed>/ (report, truth, events.jsonl; no plot)",
+    )  # fmt: skip
+    camp.set_defaults(run=_campaign)
     return parser
 
 

@@ -26,7 +26,7 @@ from gcs.run_folder import write_results
 from gcs.run_log import EventLog
 from gcs.score import TargetScore, score_targets
 from gcs.serve import serve
-from gcs.station import LEAN_STREAMS_HZ, GroundStation
+from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation
 from protocol.links.lockstep import LockstepNetwork
 from protocol.mission_file import Mission, MissionPlan
 from simfleet.fleet_host import FleetHost
@@ -45,11 +45,29 @@ class RunOutcome:
     scores: list[TargetScore]
 
 
-def run_lockstep(
-    mission: Mission, out_dir: Path, *, seed: int | None = None, status: TextIO | None = None
-) -> RunOutcome:
-    """Fly the mission in-process in lockstep, deterministic for the seed."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+@dataclass
+class LockstepFlight:
+    """A lockstep run before anything is written: the station, the truth and the wall time."""
+
+    station: GroundStation
+    truth: dict[str, Any]
+    wall_time_s: float
+
+
+def fly_lockstep(
+    mission: Mission,
+    *,
+    seed: int | None = None,
+    on_event: EventSink | None = None,
+    status: TextIO | None = None,
+) -> LockstepFlight:
+    """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
+
+    The fleet (:class:`simfleet.fleet_host.FleetHost`) and the ground station
+    are MAVLink nodes on one :class:`~protocol.links.lockstep.LockstepNetwork`,
+    every message encoded and decoded; ``on_event`` receives what the station
+    logs (``events.jsonl`` in a run folder).
+    """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
     if seed is not None:
@@ -58,22 +76,41 @@ def run_lockstep(
     for vehicle in host.vehicles:
         network.attach(vehicle, ("vehicle", 14600 + vehicle.system_id), outputs=[_GCS_ADDRESS])
     start = time.monotonic()
-    with EventLog(out_dir / "events.jsonl") as log:
-        station = GroundStation(
-            plan, on_event=log.write, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2
-        )
-        network.attach(station, _GCS_ADDRESS)
-        dt = host.control_dt_s
-        next_status = start
-        limit_s = mission.search.time_limit_s + 10 * dt
-        while not station.finished and host.time_s < limit_s:
-            t = host.time_s + dt
-            network.advance_to(t)
-            host.advance_to(t)
-            if status is not None and time.monotonic() >= next_status:
-                next_status = time.monotonic() + 2.0
-                print(station.status_line(), file=status, flush=True)
-    return _finish(station, host.truth(), out_dir, time.monotonic() - start)
+    station = GroundStation(
+        plan, on_event=on_event, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2
+    )
+    network.attach(station, _GCS_ADDRESS)
+    dt = host.control_dt_s
+    next_status = start
+    limit_s = mission.search.time_limit_s + 10 * dt
+    while not station.finished and host.time_s < limit_s:
+        t = host.time_s + dt
+        network.advance_to(t)
+        host.advance_to(t)
+        if status is not None and time.monotonic() >= next_status:
+            next_status = time.monotonic() + 2.0
+            print(station.status_line(), file=status, flush=True)
+    return LockstepFlight(station, host.truth(), time.monotonic() - start)
+
+
+def run_lockstep(
+    mission: Mission,
+    out_dir: Path,
+    *,
+    seed: int | None = None,
+    status: TextIO | None = None,
+    events: bool = True,
+    plot: bool = True,
+) -> RunOutcome:
+    """Fly the mission in lockstep and write its run folder (``events.jsonl`` and
+    ``paths.png`` unless told not to; ``report.json`` and ``truth.json`` always)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if events:
+        with EventLog(out_dir / "events.jsonl") as log:
+            flight = fly_lockstep(mission, seed=seed, on_event=log.write, status=status)
+    else:
+        flight = fly_lockstep(mission, seed=seed, status=status)
+    return _finish(flight.station, flight.truth, out_dir, flight.wall_time_s, plot=plot)
 
 
 def run_udp(
@@ -164,18 +201,32 @@ def free_port_block(count: int, host: str = "127.0.0.1") -> int:
 
 
 def _finish(
-    station: GroundStation, truth: dict[str, Any], out_dir: Path, wall_s: float
+    station: GroundStation,
+    truth: dict[str, Any],
+    out_dir: Path,
+    wall_s: float,
+    *,
+    plot: bool = True,
 ) -> RunOutcome:
     if truth:
         (out_dir / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
-    report = write_results(out_dir, station, wall_s, truth)
-    plan = station.plan
-    scores = score_targets(
+    if plot:
+        report = write_results(out_dir, station, wall_s, truth)
+    else:
+        report = station.report(wall_s)
+        (out_dir / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    return RunOutcome(report, truth, score_report(report, truth, station.plan))
+
+
+def score_report(
+    report: dict[str, Any], truth: dict[str, Any], plan: MissionPlan
+) -> list[TargetScore]:
+    """Match the report's estimates to the true targets (within scan + target radius)."""
+    return score_targets(
         [(t["north_m"], t["east_m"]) for t in truth.get("targets", [])],
         [(t["north_m"], t["east_m"], t["pinpointed_s"]) for t in report["targets"]],
         match_radius_m=plan.search.scan_radius_m + plan.search.target_radius_m,
     )
-    return RunOutcome(report, truth, scores)
 
 
 def _with_seed(plan: MissionPlan, seed: int) -> MissionPlan:

@@ -137,8 +137,8 @@ class LockstepNetwork:
         self.flush()
         # Deadlines are read once here (the caller may have touched any node since)
         # and then again only for the node that just received or handled a timer.
-        for att in self._nodes.values():
-            att.refresh()
+        for attached in self._nodes.values():
+            attached.refresh()
         while True:
             t_next, att = self._next_timer()
             t_deliver = self._queue[0][0] if self._queue else np.inf
