@@ -119,6 +119,7 @@ async def _run(
     """
     dt = host.control_dt_s
     speedup = options.speedup
+    backlog_s = max(_MAX_BACKLOG_STEPS * dt, _MAX_BACKLOG_WALL_S * speedup)
     waker = _Waker(stop, group)
     waker.install()
     wall_start, sim_start = time.monotonic(), host.time_s
@@ -127,9 +128,10 @@ async def _run(
     try:
         while not stop.is_set():
             target = clock.free_running_s()
-            # More than a few steps behind: the machine cannot keep up. Slow time down
-            # (rebase) rather than burst through the backlog.
-            if target - host.time_s > _MAX_BACKLOG_STEPS * dt:
+            # Far behind: the machine cannot keep up. Slow time down (rebase) rather
+            # than burst through the backlog; a shorter stall (another process had
+            # the core) is caught up, or a high speedup would slow at every hiccup.
+            if target - host.time_s > backlog_s:
                 behind = True
                 clock.rebase()
                 target = clock.free_running_s()
@@ -156,8 +158,10 @@ async def _run(
         waker.remove()
 
 
-#: Steps of backlog after which simulated time is slowed down (the clock rebased).
+#: Backlog after which simulated time is slowed down (the clock rebased): the larger
+#: of this many control steps and this many wall seconds of simulated time.
 _MAX_BACKLOG_STEPS = 5
+_MAX_BACKLOG_WALL_S = 0.25
 #: The loop wakes at least this often (wall seconds), whatever the deadlines.
 _MAX_SLEEP_WALL_S = 0.05
 _EPSILON_S = 1e-9

@@ -39,6 +39,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import socket
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -105,6 +106,7 @@ class UdpEndpoint:
         self.max_sleep_s = max_sleep_s
         self.counters = EndpointCounters()
         self._transport: asyncio.DatagramTransport | None = None
+        self._sock: socket.socket | None = None
         self._task: asyncio.Task[None] | None = None
         self._wake = asyncio.Event()
         self._closed = False
@@ -136,10 +138,21 @@ class UdpEndpoint:
 
     async def _bind(self, host: str, port: int) -> None:
         loop = asyncio.get_running_loop()
-        transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=(host, port)
-        )
+        family, type_, proto, _, sockaddr = (
+            await loop.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+        )[0]
+        sock = socket.socket(family, type_, proto)
+        try:
+            sock.setblocking(False)
+            sock.bind(sockaddr)
+            transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(self), sock=sock)
+        except BaseException:
+            sock.close()
+            raise
         self._transport = transport
+        # Sends go straight to the socket while the transport has nothing buffered
+        # (the transport's own sendto checks cost a tenth of a send).
+        self._sock = sock
 
     @property
     def local_address(self) -> Address:
@@ -162,14 +175,15 @@ class UdpEndpoint:
         if not datagrams:
             return
         everyone: list[Address] | None = None
+        send = self._sendto
         for data, dest in datagrams:
             if dest is None:
                 if everyone is None:
                     everyone = self.node.broadcast_addresses(self.outputs, now)
                 for addr in everyone:
-                    self._sendto(data, addr)
+                    send(data, addr)
             else:
-                self._sendto(data, dest)
+                send(data, dest)
 
     def sendto(self, data: bytes, addr: Address) -> None:
         """Send raw bytes (already framed, or deliberately not) to ``addr``."""
@@ -184,9 +198,16 @@ class UdpEndpoint:
             self._wake.set()
 
     def _sendto(self, data: bytes, addr: Address) -> None:
-        assert self._transport is not None
+        transport = self._transport
+        assert transport is not None and self._sock is not None
         try:
-            self._transport.sendto(data, addr)
+            if transport.get_write_buffer_size():
+                transport.sendto(data, addr)  # keep the order behind what is buffered
+            else:
+                self._sock.sendto(data, addr)
+            self.counters.datagrams_sent += 1
+        except (BlockingIOError, InterruptedError):
+            transport.sendto(data, addr)  # socket buffer full: the transport queues it
             self.counters.datagrams_sent += 1
         except OSError as exc:
             self.counters.send_errors += 1
