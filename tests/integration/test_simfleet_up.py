@@ -349,8 +349,8 @@ def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
         proc = procs[f"signal {int(sig)}"]
         t0 = time.monotonic()
         proc.proc.send_signal(sig)
-        # Serving stops and truth.json is written within a second ("stopped at" on stderr);
-        # the interpreter's own teardown (numba, scipy) adds 0.3-0.5 s more when idle.
+        # Serving stops, truth.json is written ("stopped at" on stderr) and the process
+        # is gone within a second (it skips the interpreter's 0.5-1.8 s teardown).
         while not any(line.startswith("stopped at") for line in proc.stderr):
             assert time.monotonic() - t0 < 1.0, proc.stderr
             time.sleep(0.01)
@@ -358,7 +358,7 @@ def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
         exit_s = time.monotonic() - t0
         proc.stop()
         assert rc == 0, proc.stderr
-        assert exit_s < 3.0, exit_s
+        assert exit_s < 1.0, exit_s
         data = json.loads((folder / f"truth-{int(sig)}.json").read_text())
         assert data["targets"] == [{"north_m": 0.0, "east_m": 0.0, "radius_m": 250.0}]
         assert set(data["min_obstacle_clearance_m"]) == {"1", "2"}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import socket
 import sys
 import time
 from collections.abc import Awaitable, Callable
@@ -13,9 +14,9 @@ import pytest
 
 from protocol.codec import Codec
 from protocol.commands import AutopilotInfo, CommandClient, CommandResult, CommandServer
-from protocol.dialect_module import mavlink
+from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.heartbeat import HeartbeatEmitter, LinkWatchdog, PeerFound
-from protocol.links.udp import UdpEndpoint, parse_host_port
+from protocol.links.udp import EndpointGroup, UdpEndpoint, parse_host_port
 from protocol.node import Node
 from protocol.params import (
     PARAM_CAPABILITIES,
@@ -26,6 +27,7 @@ from protocol.params import (
     ParamSetResult,
     ParamStore,
 )
+from protocol.streams import StreamScheduler
 
 pytestmark = pytest.mark.integration
 m = mavlink
@@ -166,6 +168,90 @@ def test_simulated_clock_with_a_time_scale_speeds_the_timers_up() -> None:
             await vehicle.close()
             await gcs.close()
         assert 7 <= len(seen) <= 12
+
+    run(scenario())
+
+
+def _gpi_streams() -> StreamScheduler:
+    def build(_msg_id: int, now_s: float) -> MAVLinkMessage:
+        return m.MAVLink_global_position_int_message(round(now_s * 1000), 0, 0, 0, 0, 0, 0, 0, 0)
+
+    return StreamScheduler({m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0}, build)
+
+
+def _drain(sock: socket.socket) -> list[tuple[int, int]]:
+    """(sysid, time_boot_ms) of every GLOBAL_POSITION_INT waiting on ``sock``."""
+    codec, out = Codec(0, 0), []
+    while True:
+        try:
+            data = sock.recv(2048)
+        except BlockingIOError:
+            return out
+        for msg in codec.decode_datagram(data):
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                out.append((msg.get_srcSystem(), msg.time_boot_ms))
+
+
+def test_a_group_serves_every_node_from_one_loop_catching_up_within_its_window() -> None:
+    async def scenario() -> None:
+        now = [0.0]
+        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        listener.bind((LOOPBACK, 0))
+        listener.setblocking(False)
+        group = EndpointGroup(clock=lambda: now[0], max_catch_up_wall_s=1.0)
+        try:
+            for sysid in (1, 2):
+                await group.open(
+                    Node(sysid, 1, [_gpi_streams()]), LOOPBACK, 0,
+                    outputs=[listener.getsockname()],
+                )  # fmt: skip
+            assert all(ep._task is None for ep in group.endpoints)  # no task per node
+            assert group.serve(0.0) == pytest.approx(0.1)
+            now[0] = 0.55  # woke late: each missed deadline is served at its own time
+            assert group.serve(0.55) == pytest.approx(0.6)
+            await asyncio.sleep(0.05)
+            got = _drain(listener)
+            for sysid in (1, 2):
+                assert [t for s, t in got if s == sysid] == [0, 100, 200, 300, 400, 500]
+            now[0] = 10.0  # a long stall: only the last second is caught up
+            group.serve(10.0)
+            await asyncio.sleep(0.05)
+            got = _drain(listener)
+            assert [t for s, t in got if s == 1] == list(range(9000, 10001, 100))
+        finally:
+            await group.close()
+            listener.close()
+
+    run(scenario())
+
+
+def test_a_datagram_that_moves_a_deadline_earlier_ends_the_groups_sleep() -> None:
+    async def scenario() -> None:
+        t0 = time.monotonic()
+        streams = StreamScheduler({m.MAVLINK_MSG_ID_VFR_HUD: 0.0})  # offered, off
+        group = EndpointGroup()
+        vehicle = await group.open(
+            Node(1, 1, [CommandServer(streams=streams), streams]), LOOPBACK, 0
+        )
+        gcs = await UdpEndpoint.open(
+            Node(255, 190, [CommandClient()]), LOOPBACK, 0, outputs=[vehicle.local_address]
+        )
+        try:
+            assert group.serve(group.clock()) is None  # nothing to do: sleep long
+            loop = asyncio.get_running_loop()
+            asked = Codec(255, 190).encode(
+                m.MAVLink_command_long_message(
+                    1, 1, m.MAV_CMD_SET_MESSAGE_INTERVAL, 0, m.MAVLINK_MSG_ID_VFR_HUD,
+                    100_000, 0, 0, 0, 0, 0,
+                )
+            )  # fmt: skip
+            loop.call_later(0.1, gcs.sendto, asked, vehicle.local_address)
+            await group.sleep(5.0, None)
+            assert time.monotonic() - t0 < 2.0
+            assert streams.rate_hz(m.MAVLINK_MSG_ID_VFR_HUD) == 10.0
+        finally:
+            await gcs.close()
+            await group.close()
 
     run(scenario())
 

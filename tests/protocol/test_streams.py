@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.node import Node
@@ -110,3 +112,28 @@ def test_without_a_builder_it_raises_streams_due() -> None:
     s.handle_timer(0.0)
     assert s.take_events() == [StreamsDue((GPI,), 0.0)]
     assert s.get_timer() == 1.0
+
+
+def test_a_late_now_yields_each_due_stream_once_then_restarts_its_schedule() -> None:
+    s = StreamScheduler({GPI: 10.0})
+    assert s.due(0.0) == [GPI]
+    assert s.due(5.0) == [GPI]  # 49 periods missed: one message, no burst
+    assert s.due(5.05) == []
+    assert s.get_timer() == pytest.approx(5.1)
+
+
+def test_served_at_each_deadline_in_turn_a_late_host_still_gets_every_message() -> None:
+    # A fleet under speedup wakes late and serves deadline by deadline: the rate holds
+    # in simulated time and each message carries its own scheduled time.
+    stamps: list[float] = []
+
+    def build(msg_id: int, now_s: float) -> MAVLinkMessage:
+        stamps.append(now_s)
+        return mavlink.MAVLink_global_position_int_message(0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    s = StreamScheduler({GPI: 10.0}, build)
+    for wake_s in (0.0, 0.35, 1.0):  # woke 250 ms, then 650 ms late
+        while (deadline := s.get_timer()) is not None and deadline <= wake_s + 1e-9:
+            s.handle_timer(deadline)
+    assert stamps == pytest.approx([0.1 * i for i in range(11)])
+    assert s.get_timer() == pytest.approx(1.1)
