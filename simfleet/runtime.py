@@ -84,6 +84,9 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
             # Peers heartbeat at 1 Hz of *their* clock, the wall clock: a peer stays
             # known for 10 wall seconds of silence, whatever the speedup.
             vehicle.peer_timeout_s = PEER_TIMEOUT_WALL_S * options.speedup
+            # Likewise the mission server's re-request timeout is a network round trip:
+            # 250 ms of simulated time at speedup 25 would be 10 ms on the wire.
+            vehicle.mission.item_timeout_s *= options.speedup
             await group.open(
                 vehicle,
                 options.bind_host,
