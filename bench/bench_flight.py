@@ -3,12 +3,13 @@
 Flies 4 and 1000 Pumas on routes past obstacles and prints the real-time
 factor next to a bare baseline run in the same process: nothing but
 ``x = Ad x + Bd u`` for the same vehicles over the same simulated time, once
-per physics step (50 Hz, what the simulator integrates) and once per control
-step (5 Hz by default, one matrix step per sim step). The ratio is the cost of control,
-guidance, sensing and the Euler transformation on top of bare matrix steps.
+per physics step (100 Hz by default, what the simulator integrates) and once per
+simulation step (0.2 s, one matrix step per ``Fleet.step``). The ratio is the cost of
+control, guidance, sensing and the Euler transformation on top of bare matrix steps.
 
 Run: ``python bench/bench_flight.py`` (``--quick`` for a short smoke run,
-``--control-hz 10`` to time another control rate).
+``--control-hz 5`` to time another control rate; physics runs at 50 Hz or the
+control rate if faster).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from simfleet.model import DiscreteModel, discretise, puma_model
 from simfleet.puma_data import load_puma_tables
 from simfleet.sim import (
     DEFAULT_CONTROL_DT_S,
-    DEFAULT_PHYSICS_SUBSTEPS,
+    DEFAULT_CONTROL_SUBSTEPS,
     Fleet,
     StartPose,
     VehicleConfig,
@@ -87,24 +88,29 @@ def main() -> None:
     parser.add_argument(
         "--control-hz",
         type=float,
-        default=1.0 / DEFAULT_CONTROL_DT_S,
-        help="control rate (default the simulator's); physics stays at 50 Hz or this if faster",
+        default=DEFAULT_CONTROL_SUBSTEPS / DEFAULT_CONTROL_DT_S,
+        help="control rate (default the simulator's); physics runs at 50 Hz or this if faster",
     )
     args = parser.parse_args()
-    control_dt_s = 1.0 / args.control_hz
-    physics_hz = 1.0 / (DEFAULT_CONTROL_DT_S / DEFAULT_PHYSICS_SUBSTEPS)
-    substeps = max(1, round(control_dt_s * physics_hz))
-    dm = discretise(puma_model(load_puma_tables()), control_dt_s, substeps)
+    control_substeps = max(1, round(DEFAULT_CONTROL_DT_S * args.control_hz))
+    physics_per_control = max(1, round(50.0 / args.control_hz))
+    dm = discretise(
+        puma_model(load_puma_tables()),
+        DEFAULT_CONTROL_DT_S,
+        control_substeps * physics_per_control,
+        control_substeps,
+    )
     # Compile (or load from the cache) before timing.
     make_fleet(dm, 1).step()
     cases = [(4, 600.0, 2000.0), (1000, 60.0, 50.0)]
     print(
-        f"control {1 / dm.control_dt_s:.0f} Hz, physics {1 / dm.physics_dt_s:.0f} Hz, "
+        f"control {1 / dm.controller_dt_s:.0f} Hz, physics {1 / dm.physics_dt_s:.0f} Hz, "
+        f"step {dm.control_dt_s} s, "
         f"cores {os.cpu_count()}"
     )
     print(
         f"{'vehicles':>8} {'sim s':>6} {'RTF':>9} {'target':>7} "
-        f"{'bare phys':>10} {'ratio':>6} {'bare ctrl':>10} {'ratio':>6}"
+        f"{'bare phys':>10} {'ratio':>6} {'bare step':>10} {'ratio':>6}"
     )
     for n, sim_s, target in cases:
         if args.quick:

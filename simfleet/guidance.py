@@ -96,11 +96,14 @@ def _reachable_los(
     turn_radius_m: float,
 ) -> float:
     los = los_kernel(north_m, east_m, target_north_m, target_east_m)
+    d_north, d_east = target_north_m - north_m, target_east_m - east_m
+    if d_north * d_north + d_east * d_east >= 4.0 * turn_radius_m * turn_radius_m:
+        return los  # farther than the circle's diameter: outside it whatever the side
     side = 1.0 if wrap_pi(los - psi_rad) >= 0.0 else -1.0
     centre_bearing = psi_rad + side * 0.5 * math.pi
-    centre_north = north_m + turn_radius_m * math.cos(centre_bearing)
-    centre_east = east_m + turn_radius_m * math.sin(centre_bearing)
-    if math.hypot(target_north_m - centre_north, target_east_m - centre_east) < turn_radius_m:
+    to_north = d_north - turn_radius_m * math.cos(centre_bearing)
+    to_east = d_east - turn_radius_m * math.sin(centre_bearing)
+    if to_north * to_north + to_east * to_east < turn_radius_m * turn_radius_m:
         return psi_rad
     return los
 

@@ -188,44 +188,69 @@ def puma_model(
 
 @dataclass(frozen=True)
 class DiscreteModel:
-    """Zero-order-hold discretisation over one control period, sampled at physics substeps.
+    """Zero-order-hold discretisation over one simulation step, sampled at physics substeps.
+
+    Three periods: the step (`control_dt_s`, what one fleet step advances), the
+    controller period (`control_substeps` of them per step; the controls are
+    held over each) and the physics step (`substeps` per step, a whole number
+    per controller period).
 
     Attributes
     ----------
     model : LinearModel
         The continuous model discretised.
     control_dt_s : float
-        Control period, seconds; the inputs are held over it.
+        The simulation step, seconds: the time one fleet step advances.
     substeps : int
-        Physics steps per control period (the physics step is control_dt_s / substeps).
+        Physics steps per simulation step (the physics step is control_dt_s / substeps).
+    control_substeps : int
+        Controller updates per simulation step (divides `substeps`).
     ad, bd : ndarray, shapes (9, 9) and (9, 4)
         One physics step: ``x[k+1] = ad @ x[k] + bd @ c``.
     phi_sub, gamma_sub : ndarray, shapes (9, 9*substeps) and (4, 9*substeps)
         Right-multiplying stacks: ``x_row @ phi_sub + c_row @ gamma_sub`` gives the
         states after 1..substeps physics steps side by side (one row-times-matrix per vehicle).
+    phi_ctl, gamma_ctl : ndarray, shapes (9, 9*m) and (4, 9*m)
+        The first m = substeps / control_substeps of those: one controller period.
     """
 
     model: LinearModel
     control_dt_s: float
     substeps: int
+    control_substeps: int
     ad: NDArray[np.float64]
     bd: NDArray[np.float64]
     phi_sub: NDArray[np.float64]
     gamma_sub: NDArray[np.float64]
+    phi_ctl: NDArray[np.float64]
+    gamma_ctl: NDArray[np.float64]
 
     @property
     def physics_dt_s(self) -> float:
         """Physics step, seconds."""
         return self.control_dt_s / self.substeps
 
+    @property
+    def controller_dt_s(self) -> float:
+        """Controller period, seconds: sensing, guidance, avoidance and the PID loops."""
+        return self.control_dt_s / self.control_substeps
 
-def discretise(model: LinearModel, control_dt_s: float, substeps: int) -> DiscreteModel:
+
+def discretise(
+    model: LinearModel, control_dt_s: float, substeps: int, control_substeps: int | None = None
+) -> DiscreteModel:
     """Zero-order-hold discretisation with python-control at the physics step.
 
-    ZOH is exact for a linear plant whose inputs are held between control
-    updates, so the physics step only sets how finely the (nonlinear) Earth
-    axes motion is integrated.
+    `control_dt_s` is the simulation step, `substeps` the physics steps in it
+    and `control_substeps` the controller updates in it (default: one per
+    physics step). ZOH is exact for a linear plant whose inputs are held
+    between control updates, so the physics step only sets how finely the
+    (nonlinear) Earth axes motion is integrated.
     """
+    control_substeps = substeps if control_substeps is None else control_substeps
+    if control_substeps < 1 or substeps % control_substeps:
+        raise ValueError(f"{control_substeps} controller updates do not divide {substeps} substeps")
+    per_control = substeps // control_substeps
     physics_dt_s = control_dt_s / substeps
     sys_d = control.c2d(control.ss(model.a, model.b, np.eye(9), np.zeros((9, 4))), physics_dt_s)
     ad = np.asarray(sys_d.A, dtype=np.float64)
@@ -236,14 +261,18 @@ def discretise(model: LinearModel, control_dt_s: float, substeps: int) -> Discre
         phi_k, gamma_k = ad @ phi_k, ad @ gamma_k + bd
         phis.append(phi_k.T)
         gammas.append(gamma_k.T)
+    phi_sub, gamma_sub = np.hstack(phis), np.hstack(gammas)
     return DiscreteModel(
         model=model,
         control_dt_s=control_dt_s,
         substeps=substeps,
+        control_substeps=control_substeps,
         ad=ad,
         bd=bd,
-        phi_sub=np.hstack(phis),
-        gamma_sub=np.hstack(gammas),
+        phi_sub=phi_sub,
+        gamma_sub=gamma_sub,
+        phi_ctl=np.ascontiguousarray(phi_sub[:, : 9 * per_control]),
+        gamma_ctl=np.ascontiguousarray(gamma_sub[:, : 9 * per_control]),
     )
 
 
@@ -381,11 +410,17 @@ def _propagate_one(
     displacement_out: NDArray[np.float64],
     velocity_out: NDArray[np.float64],
 ) -> None:
-    """:func:`propagate` for one vehicle, writing into the three output rows."""
+    """:func:`propagate` for one vehicle, writing into the three output rows.
+
+    `x_out` must not be `x` (every substep starts from `x`); `velocity_out` may
+    be `velocity_ned_mps`.
+    """
     substeps = phi_sub.shape[1] // 9
-    sub = np.empty(9)
     # Trapezoidal rule: h (v_0 / 2 + v_1 + ... + v_{S-1} + v_S / 2).
-    total = 0.5 * velocity_ned_mps
+    total_n = 0.5 * velocity_ned_mps[0]
+    total_e = 0.5 * velocity_ned_mps[1]
+    total_d = 0.5 * velocity_ned_mps[2]
+    v_n = v_e = v_d = 0.0
     for k in range(substeps):
         for j in range(9):
             col = 9 * k + j
@@ -394,14 +429,15 @@ def _propagate_one(
                 acc += x[i] * phi_sub[i, col]
             for i in range(4):
                 acc += controls[i] * gamma_sub[i, col]
-            sub[j] = acc
-        v_n, v_e, v_d = _ned_velocity_row(sub, trim)
+            x_out[j] = acc
+        v_n, v_e, v_d = _ned_velocity_row(x_out, trim)
         weight = 0.5 if k == substeps - 1 else 1.0
-        total[0] += weight * v_n
-        total[1] += weight * v_e
-        total[2] += weight * v_d
-    x_out[:] = sub
-    displacement_out[:] = physics_dt_s * total
+        total_n += weight * v_n
+        total_e += weight * v_e
+        total_d += weight * v_d
+    displacement_out[0] = physics_dt_s * total_n
+    displacement_out[1] = physics_dt_s * total_e
+    displacement_out[2] = physics_dt_s * total_d
     velocity_out[0], velocity_out[1], velocity_out[2] = v_n, v_e, v_d
 
 

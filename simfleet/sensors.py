@@ -155,10 +155,12 @@ def _proximity_one(
     for j in range(radius_m.shape[0]):
         d_north = centre_north_m[j] - north_m
         d_east = centre_east_m[j] - east_m
-        distance = math.sqrt(d_north * d_north + d_east * d_east)
         # Obstacles are sparse, and no point of a circle is nearer than d - r.
-        if distance - radius_m[j] > range_m:
+        reach = range_m + radius_m[j]
+        distance_sq = d_north * d_north + d_east * d_east
+        if distance_sq > reach * reach:
             continue
+        distance = math.sqrt(distance_sq)
         bearing = wrap_pi(math.atan2(d_east, d_north) - psi_rad)
         port = min(
             port, _sector_range_kernel(bearing, distance, radius_m[j], -SECTOR_HALF_ANGLE_RAD, 0.0)

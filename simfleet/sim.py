@@ -44,17 +44,27 @@ from simfleet.guidance import (
     within_acceptance,
 )
 from simfleet.jit import kernel, wrap_pi
-from simfleet.model import DiscreteModel, S, ned_velocity_mps, propagate
+from simfleet.model import (
+    DiscreteModel,
+    S,
+    _ned_velocity_kernel,
+    _propagate_rows,
+    ned_velocity_mps,
+)
 from simfleet.sensors import ProximityReading, proximity_kernel, scan_fitness
 from simfleet.world import World
 
 # Compiled code freezes module-level ints, not class attributes.
-_U, _V, _PSI = S.U, S.V, S.PSI
+_U, _V, _W, _PHI, _THETA, _PSI = S.U, S.V, S.W, S.PHI, S.THETA, S.PSI
 
-#: Control period, seconds (5 Hz): sensing, guidance, avoidance and the PID loops.
+#: Simulation step, seconds: what one :meth:`Fleet.step` advances (5 Hz).
 DEFAULT_CONTROL_DT_S = 0.2
-#: Physics steps per control period: the Earth-axes motion is integrated at 50 Hz.
-DEFAULT_PHYSICS_SUBSTEPS = 10
+#: Physics steps per simulation step: the motion is integrated at 100 Hz.
+DEFAULT_PHYSICS_SUBSTEPS = 20
+#: Controller updates per simulation step (sensing, guidance, avoidance, the PID
+#: loops): 100 Hz, one per physics step, the default of
+#: :func:`simfleet.model.discretise`.
+DEFAULT_CONTROL_SUBSTEPS = DEFAULT_PHYSICS_SUBSTEPS
 
 
 @dataclass(frozen=True)
@@ -214,26 +224,23 @@ def control_update(
     state: FleetState,
     steering: Steering,
 ) -> FleetState:
-    """Sense, guide, avoid and run the PID loops at ``state.time_s``.
+    """Sense, guide, avoid and run the PID loops at ``state.time_s`` (one controller update).
 
     Returns the state with new controls, integrators, heading command,
     offset and proximity reading; the physics is untouched (that is
-    :func:`advance`). Pure: same inputs, same outputs.
+    :func:`advance`). `config` is packed at ``dm.controller_dt_s``. Pure: same
+    inputs, same outputs. :func:`fly` is ``dm.control_substeps`` of these,
+    each followed by :func:`advance`, in one compiled call.
     """
     obstacles = world.obstacles
-    centre_n, centre_e = obstacles.centres_at(state.time_s)
+    out = _copy_control_state(state)
     gains = config.gains
-    controls, integral, heading, offset, hold, port, starboard, any_alert = _control_rows(
+    model = dm.model
+    any_alert = _fly_rows(
         state.x,
         state.position_ned_m,
         state.velocity_ned_mps,
-        state.controls,
-        state.integral,
-        state.heading_command_rad,
-        state.heading_offset_rad,
-        state.avoidance_hold_m,
-        state.proximity.port_range_m,
-        state.proximity.starboard_range_m,
+        *out,
         steering.north_m,
         steering.east_m,
         steering.altitude_m,
@@ -248,13 +255,23 @@ def control_update(
         config.filter_max_step_rad,
         config.filter_avoidance_max_step_rad,
         config.orbit_radius_m,
-        centre_n,
-        centre_e,
+        obstacles.north_m,
+        obstacles.east_m,
+        obstacles.velocity_north_mps,
+        obstacles.velocity_east_mps,
         obstacles.radius_m,
-        dm.model.a,
-        dm.model.b,
-        dm.control_dt_s,
+        model.a,
+        model.b,
+        dm.phi_ctl,
+        dm.gamma_ctl,
+        dm.physics_dt_s,
+        model.trim_vector,
+        state.time_s,
+        dm.controller_dt_s,
+        1,
+        False,
     )
+    controls, integral, heading, offset, hold, port, starboard = out
     reading = (
         ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
     )
@@ -272,25 +289,31 @@ def control_update(
     )
 
 
-@kernel
-def _state_rate(
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    row: int,
-    x: NDArray[np.float64],
-    controls: NDArray[np.float64],
-) -> float:
-    """Row `row` of x' = A x + B c. A plain loop: a BLAS call per 13 products costs more."""
-    total = 0.0
-    for j in range(9):
-        total += a[row, j] * x[j]
-    for k in range(4):
-        total += b[row, k] * controls[k]
-    return total
+def _copy_control_state(
+    state: FleetState,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+]:
+    """Fresh copies of what a control update changes (the kernels update them in place)."""
+    return (
+        state.controls.copy(),
+        state.integral.copy(),
+        state.heading_command_rad.copy(),
+        state.heading_offset_rad.copy(),
+        state.avoidance_hold_m.copy(),
+        state.proximity.port_range_m.copy(),
+        state.proximity.starboard_range_m.copy(),
+    )
 
 
 @kernel
-def _control_rows(
+def _fly_rows(
     x: NDArray[np.float64],
     position_ned_m: NDArray[np.float64],
     velocity_ned_mps: NDArray[np.float64],
@@ -317,21 +340,26 @@ def _control_rows(
     orbit_radius_m: NDArray[np.float64],
     obstacle_north_m: NDArray[np.float64],
     obstacle_east_m: NDArray[np.float64],
+    obstacle_velocity_north_mps: NDArray[np.float64],
+    obstacle_velocity_east_mps: NDArray[np.float64],
     obstacle_radius_m: NDArray[np.float64],
     a: NDArray[np.float64],
     b: NDArray[np.float64],
+    phi_ctl: NDArray[np.float64],
+    gamma_ctl: NDArray[np.float64],
+    physics_dt_s: float,
+    trim: NDArray[np.float64],
+    time_s: float,
     control_dt_s: float,
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    bool,
-]:
-    """:func:`control_update` for every vehicle, one compiled loop over the scalar laws.
+    periods: int,
+    physics: bool,
+) -> bool:
+    """:func:`fly` in place: per vehicle, `periods` times a control update then the physics.
+
+    With `physics` False, only the control updates (:func:`control_update`,
+    one period). One body, not a kernel called per vehicle and period: such a
+    call passes every array as a reference-counted structure, which cost more
+    than the arithmetic.
 
     Avoidance (:mod:`simfleet.avoidance`): while an alert is active the
     command is the current heading +-90 deg, so the turn is always away from
@@ -341,114 +369,259 @@ def _control_rows(
     (the vehicle was turning toward the obstacle), the smoothed command
     restarts from the nose. After the sensors clear the smoothed command is
     held for the hold distance, then line of sight resumes.
+
+    Every array argument up to `starboard_range_m` is updated in place. The
+    obstacles' centres are taken at each controller update's time, as
+    :meth:`simfleet.world.Obstacles.centres_at` gives them. Returns whether a
+    sensor alerts at the last update.
     """
-    n = x.shape[0]
-    new_controls = np.empty((n, 4))
-    new_integral = np.empty((n, 4))
-    heading = np.empty(n)
-    offset = np.empty(n)
-    hold = np.empty(n)
-    port = np.empty(n)
-    starboard = np.empty(n)
+    n_obstacles = obstacle_radius_m.shape[0]
+    centre_n = np.empty((periods, n_obstacles))
+    centre_e = np.empty((periods, n_obstacles))
+    for k in range(periods):
+        t = time_s + k * control_dt_s
+        for j in range(n_obstacles):
+            centre_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
+            centre_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
     error = np.empty(4)
     rate = np.empty(4)
+    x_next = np.empty(9)
+    substeps = phi_ctl.shape[1] // 9
     any_alert = False
-    for i in range(n):
-        north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
-        speed_mps = math.hypot(velocity_ned_mps[i, 0], velocity_ned_mps[i, 1])
-        if obstacle_radius_m.shape[0]:
-            port[i], starboard[i] = proximity_kernel(
-                north,
-                east,
-                psi,
-                obstacle_north_m,
-                obstacle_east_m,
-                obstacle_radius_m,
-                proximity_range_m[i],
-            )
-        else:
-            port[i], starboard[i] = port_range_m[i], starboard_range_m[i]
-        alert = min(port[i], starboard[i]) < math.inf
-        was = 0.0 if heading_offset_rad[i] == 0.0 else math.copysign(1.0, heading_offset_rad[i])
-        side, hold[i] = 0.0, 0.0
-        if avoidance_enabled[i]:
-            side, hold[i] = avoidance_kernel(
-                was, avoidance_hold_m[i], port[i], starboard[i], speed_mps * control_dt_s
-            )
-        offset[i] = side * AVOIDANCE_OFFSET_RAD
-        filtered = heading_command_rad[i]
-        max_step = filter_max_step_rad[i]
-        if side != 0.0 and alert:
-            if side != was and side * wrap_pi(filtered - psi) < 0.0:
-                filtered = psi
-            command = psi + offset[i]
-            max_step = filter_avoidance_max_step_rad[i]
-        elif side != 0.0:
-            command = filtered
-        elif orbiting[i]:
-            command = orbit_kernel(
-                north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
-            )
-        else:
-            rate_limit_radps = filter_max_step_rad[i] / control_dt_s
-            command = reachable_los_kernel(
-                north,
-                east,
-                psi,
-                target_north_m[i],
-                target_east_m[i],
-                TURN_RADIUS_MARGIN * speed_mps / rate_limit_radps,
-            )
-        heading[i] = smooth_kernel(filtered, command, filter_gain[i], max_step)
-        error[0] = target_altitude_m[i] + position_ned_m[i, 2]
-        error[1] = -x[i, _U]
-        error[2] = -x[i, _V]
-        error[3] = wrap_pi(heading[i] - psi)
-        # Rates for the derivative terms, as the IMU and air data would give them:
-        # rows u, v and psi of x_dot = A x + B c with the controls held so far.
-        rate[0] = -velocity_ned_mps[i, 2]
-        rate[1] = _state_rate(a, b, _U, x[i], controls[i])
-        rate[2] = _state_rate(a, b, _V, x[i], controls[i])
-        rate[3] = _state_rate(a, b, _PSI, x[i], controls[i])
-        for k in range(4):
-            new_controls[i, k], new_integral[i, k] = pid_kernel(
-                kp[i, k],
-                ki[i, k],
-                kd[i, k],
-                limit_rad[i, k],
-                DIRECTION[k],
-                integral[i, k],
-                error[k],
-                rate[k],
-                control_dt_s,
-            )
-        any_alert |= min(port[i], starboard[i]) < math.inf
-    return new_controls, new_integral, heading, offset, hold, port, starboard, any_alert
+    for i in range(x.shape[0]):
+        alert = False
+        for k in range(periods):
+            north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
+            v_north, v_east = velocity_ned_mps[i, 0], velocity_ned_mps[i, 1]
+            speed_mps = math.sqrt(v_north * v_north + v_east * v_east)
+            near = False
+            if n_obstacles:
+                # The sensor's own first test, here: with none in reach (most
+                # periods) the call with its arrays is skipped.
+                for j in range(n_obstacles):
+                    d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
+                    reach = proximity_range_m[i] + obstacle_radius_m[j]
+                    near |= d_north * d_north + d_east * d_east <= reach * reach
+                port_range_m[i], starboard_range_m[i] = math.inf, math.inf
+            if near:
+                port_range_m[i], starboard_range_m[i] = proximity_kernel(
+                    north,
+                    east,
+                    psi,
+                    centre_n[k],
+                    centre_e[k],
+                    obstacle_radius_m,
+                    proximity_range_m[i],
+                )
+            port, starboard = port_range_m[i], starboard_range_m[i]
+            alert = min(port, starboard) < math.inf
+            was = 0.0 if heading_offset_rad[i] == 0.0 else math.copysign(1.0, heading_offset_rad[i])
+            side, hold = 0.0, 0.0
+            if avoidance_enabled[i]:
+                side, hold = avoidance_kernel(
+                    was, avoidance_hold_m[i], port, starboard, speed_mps * control_dt_s
+                )
+            avoidance_hold_m[i] = hold
+            offset = side * AVOIDANCE_OFFSET_RAD
+            heading_offset_rad[i] = offset
+            filtered = heading_command_rad[i]
+            max_step = filter_max_step_rad[i]
+            if side != 0.0 and alert:
+                if side != was and side * wrap_pi(filtered - psi) < 0.0:
+                    filtered = psi
+                command = psi + offset
+                max_step = filter_avoidance_max_step_rad[i]
+            elif side != 0.0:
+                command = filtered
+            elif orbiting[i]:
+                command = orbit_kernel(
+                    north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
+                )
+            else:
+                rate_limit_radps = filter_max_step_rad[i] / control_dt_s
+                command = reachable_los_kernel(
+                    north,
+                    east,
+                    psi,
+                    target_north_m[i],
+                    target_east_m[i],
+                    TURN_RADIUS_MARGIN * speed_mps / rate_limit_radps,
+                )
+            heading = smooth_kernel(filtered, command, filter_gain[i], max_step)
+            heading_command_rad[i] = heading
+            error[0] = target_altitude_m[i] + position_ned_m[i, 2]
+            error[1] = -x[i, _U]
+            error[2] = -x[i, _V]
+            error[3] = wrap_pi(heading - psi)
+            # Rates for the derivative terms, as the IMU and air data would give them:
+            # rows u, v and psi of x_dot = A x + B c with the controls held so far.
+            rate[0] = -velocity_ned_mps[i, 2]
+            for loop, row in enumerate((_U, _V, _PSI)):
+                acc = 0.0
+                for j in range(9):
+                    acc += a[row, j] * x[i, j]
+                for m in range(4):
+                    acc += b[row, m] * controls[i, m]
+                rate[loop + 1] = acc
+            for loop in range(4):
+                controls[i, loop], integral[i, loop] = pid_kernel(
+                    kp[i, loop],
+                    ki[i, loop],
+                    kd[i, loop],
+                    limit_rad[i, loop],
+                    DIRECTION[loop],
+                    integral[i, loop],
+                    error[loop],
+                    rate[loop],
+                    control_dt_s,
+                )
+            if not physics:
+                continue
+            # simfleet.model.propagate over one controller period, written out
+            # here (a call with arrays costs more than these products).
+            total_n = 0.5 * velocity_ned_mps[i, 0]
+            total_e = 0.5 * velocity_ned_mps[i, 1]
+            total_d = 0.5 * velocity_ned_mps[i, 2]
+            v_n = v_e = v_d = 0.0
+            for sub in range(substeps):
+                for j in range(9):
+                    col = 9 * sub + j
+                    acc = 0.0
+                    for m in range(9):
+                        acc += x[i, m] * phi_ctl[m, col]
+                    for m in range(4):
+                        acc += controls[i, m] * gamma_ctl[m, col]
+                    x_next[j] = acc
+                v_n, v_e, v_d = _ned_velocity_kernel(
+                    x_next[_U] + trim[0],
+                    x_next[_V],
+                    x_next[_W] + trim[1],
+                    x_next[_PHI] + trim[2],
+                    x_next[_THETA] + trim[3],
+                    x_next[_PSI],
+                )
+                weight = 0.5 if sub == substeps - 1 else 1.0
+                total_n += weight * v_n
+                total_e += weight * v_e
+                total_d += weight * v_d
+            for j in range(9):
+                x[i, j] = x_next[j]
+            position_ned_m[i, 0] += physics_dt_s * total_n
+            position_ned_m[i, 1] += physics_dt_s * total_e
+            position_ned_m[i, 2] += physics_dt_s * total_d
+            velocity_ned_mps[i, 0], velocity_ned_mps[i, 1], velocity_ned_mps[i, 2] = v_n, v_e, v_d
+        any_alert |= alert
+    return any_alert
 
 
 def advance(
     dm: DiscreteModel, state: FleetState, gust_mps: NDArray[np.float64] | None = None
 ) -> FleetState:
-    """Fly one control period with ``state.controls`` held.
+    """Fly one controller period (``dm.controller_dt_s``) with ``state.controls`` held.
 
     `gust_mps`, shape (n, 3), is a random body-velocity disturbance (u, v, w)
     applied at the end of the period, m/s; None for still air.
     """
-    prop = propagate(dm, state.x, state.controls, state.velocity_ned_mps)
-    x = prop.x
+    x, displacement, velocity = _propagate_rows(
+        state.x,
+        state.controls,
+        state.velocity_ned_mps,
+        dm.phi_ctl,
+        dm.gamma_ctl,
+        dm.physics_dt_s,
+        dm.model.trim_vector,
+    )
     if gust_mps is not None:
         x[:, S.U : S.W + 1] += gust_mps
     return FleetState(
-        time_s=state.time_s + dm.control_dt_s,
+        time_s=state.time_s + dm.controller_dt_s,
         x=x,
-        position_ned_m=state.position_ned_m + prop.displacement_ned_m,
-        velocity_ned_mps=prop.velocity_ned_mps,
+        position_ned_m=state.position_ned_m + displacement,
+        velocity_ned_mps=velocity,
         controls=state.controls,
         integral=state.integral,
         heading_command_rad=state.heading_command_rad,
         heading_offset_rad=state.heading_offset_rad,
         proximity=state.proximity,
         avoidance_hold_m=state.avoidance_hold_m,
+    )
+
+
+def fly(
+    dm: DiscreteModel,
+    config: PackedConfig,
+    world: World,
+    state: FleetState,
+    steering: Steering,
+    gust_mps: NDArray[np.float64] | None = None,
+) -> FleetState:
+    """One simulation step (``dm.control_dt_s``): ``dm.control_substeps`` controller periods.
+
+    Each period is :func:`control_update` then :func:`advance` (sensing,
+    guidance, avoidance, PID loops, physics), all of them in one compiled
+    call; the steering is held over the step. `config` is packed at
+    ``dm.controller_dt_s``. `gust_mps`, shape (n, 3), is added to the body
+    velocity at the end of the step. Pure: same inputs, same outputs.
+    """
+    obstacles = world.obstacles
+    x = state.x.copy()
+    position = state.position_ned_m.copy()
+    velocity = state.velocity_ned_mps.copy()
+    out = _copy_control_state(state)
+    gains = config.gains
+    model = dm.model
+    any_alert = _fly_rows(
+        x,
+        position,
+        velocity,
+        *out,
+        steering.north_m,
+        steering.east_m,
+        steering.altitude_m,
+        steering.orbiting,
+        gains.kp,
+        gains.ki,
+        gains.kd,
+        gains.limit_rad,
+        config.proximity_range_m,
+        config.avoidance_enabled,
+        config.filter_gain,
+        config.filter_max_step_rad,
+        config.filter_avoidance_max_step_rad,
+        config.orbit_radius_m,
+        obstacles.north_m,
+        obstacles.east_m,
+        obstacles.velocity_north_mps,
+        obstacles.velocity_east_mps,
+        obstacles.radius_m,
+        model.a,
+        model.b,
+        dm.phi_ctl,
+        dm.gamma_ctl,
+        dm.physics_dt_s,
+        model.trim_vector,
+        state.time_s,
+        dm.controller_dt_s,
+        dm.control_substeps,
+        True,
+    )
+    if gust_mps is not None:
+        x[:, S.U : S.W + 1] += gust_mps
+    controls, integral, heading, offset, hold, port, starboard = out
+    reading = (
+        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
+    )
+    return FleetState(
+        time_s=state.time_s + dm.control_dt_s,
+        x=x,
+        position_ned_m=position,
+        velocity_ned_mps=velocity,
+        controls=controls,
+        integral=integral,
+        heading_command_rad=heading,
+        heading_offset_rad=offset,
+        proximity=reading,
+        avoidance_hold_m=hold,
     )
 
 
@@ -639,7 +812,7 @@ class Fleet:
         self._configs = [config] * n if isinstance(config, VehicleConfig) else list(config)
         if len(self._configs) != n:
             raise ValueError(f"{len(self._configs)} configs for {n} vehicles")
-        self._packed = pack_config(self._configs, dm.control_dt_s)
+        self._packed = pack_config(self._configs, dm.controller_dt_s)
         cruise = np.array([s.altitude_m for s in starts], dtype=np.float64)
         self._state = trimmed_state(
             dm,
@@ -684,7 +857,7 @@ class Fleet:
     def set_config(self, vehicle: int, config: VehicleConfig) -> None:
         """Change a vehicle's configuration; takes effect at the next step."""
         self._configs[vehicle] = config
-        self._packed = pack_config(self._configs, self._dm.control_dt_s)
+        self._packed = pack_config(self._configs, self._dm.controller_dt_s)
         self._steer_to_current(vehicle)
 
     def route(self, vehicle: int) -> tuple[tuple[Waypoint, ...], int]:
@@ -762,13 +935,12 @@ class Fleet:
             altitude_m=self._target_altitude_m,
             orbiting=self._orbiting,
         )
-        state = control_update(self._dm, self._packed, self._world, self._state, steering)
         gust = (
             self._rng.normal(0.0, self._gust_mps, size=(self.size, 3))
             if self._gust_mps > 0.0
             else None
         )
-        self._state = advance(self._dm, state, gust)
+        self._state = fly(self._dm, self._packed, self._world, self._state, steering, gust)
         return events
 
     def snapshot(self) -> FleetSnapshot:

@@ -15,8 +15,7 @@ from simfleet.sim import (
     DEFAULT_PHYSICS_SUBSTEPS,
     Steering,
     VehicleConfig,
-    advance,
-    control_update,
+    fly,
     pack_config,
     trimmed_state,
 )
@@ -64,8 +63,8 @@ def dm():
 
 
 def run(dm, seconds: float, target_east_m: float, upset: dict[int, float] | None = None):
-    """Fly toward a far target; returns per step (x, position)."""
-    cfg = pack_config([VehicleConfig()], dm.control_dt_s)
+    """Fly toward a far target; returns per step (x, position), steps of dm.control_dt_s."""
+    cfg = pack_config([VehicleConfig()], dm.controller_dt_s)
     state = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
     for index, value in (upset or {}).items():
         state.x[0, index] = value
@@ -75,7 +74,7 @@ def run(dm, seconds: float, target_east_m: float, upset: dict[int, float] | None
     )
     xs, pos = [], []
     for _ in range(round(seconds / dm.control_dt_s)):
-        state = advance(dm, control_update(dm, cfg, World(), state, steering))
+        state = fly(dm, cfg, World(), state, steering)
         xs.append(state.x[0].copy())
         pos.append(state.position_ned_m[0].copy())
     return np.array(xs), np.array(pos)

@@ -23,6 +23,7 @@ from simfleet.sim import (
     VehicleConfig,
     advance,
     control_update,
+    fly,
     pack_config,
     trimmed_state,
 )
@@ -43,13 +44,18 @@ def plant_rhs(model: LinearModel, x: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.concatenate((model.a @ x + model.b @ c, ned_velocity_mps(model, x)))
 
 
-def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant(dm) -> None:
-    """The default physics step (ZOH, 10 substeps, trapezoidal position) against
-    solve_ivp on the continuous plant, both flown by the same 5 Hz sampled
-    controller, each loop closed on its own trajectory over a 60 s, 90 deg turn:
-    isolates the integration error from the controller's sampling."""
+def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant() -> None:
+    """The default physics step (ZOH at 100 Hz, trapezoidal position) against
+    solve_ivp on the continuous plant, both flown by the same controller sampled
+    at 5 Hz (so that each side holds its controls over 20 physics steps, and
+    solve_ivp is called 300 times, not 6000), each loop closed on its own
+    trajectory over a 60 s, 90 deg turn: isolates the integration error from the
+    controller's sampling."""
+    dm = discretise(
+        puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS, 1
+    )
     model = dm.model
-    cfg = pack_config([VehicleConfig()], dm.control_dt_s)
+    cfg = pack_config([VehicleConfig()], dm.controller_dt_s)
     world = World()
     steering = Steering(np.array([0.0]), np.array([1e6]), np.array([ALT_M]), np.array([False]))
     start = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
@@ -87,6 +93,52 @@ def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant(d
         worst_m = max(worst_m, float(gap))
     assert math.degrees(continuous.x[0, S.PSI]) == pytest.approx(90.0, abs=3.0)  # turned
     assert worst_m < 1e-3
+
+
+def test_one_step_is_its_controller_periods_in_one_compiled_call(dm) -> None:
+    """fly (what Fleet.step runs) is dm.control_substeps times control_update
+    then advance, to rounding (the moving obstacles are placed at t0 + k dt, not
+    at a time summed period by period), past moving obstacles, orbiting or not."""
+    assert dm.control_substeps == 20 and dm.controller_dt_s == pytest.approx(0.01)
+    world = World(
+        obstacles=Obstacles(
+            np.array([350.0, 800.0]),
+            np.array([0.0, 100.0]),
+            np.array([30.0, 20.0]),
+            np.array([0.0, -3.0]),
+            np.array([0.0, 2.0]),
+        )
+    )
+    cfg = pack_config([VehicleConfig()] * 3, dm.controller_dt_s)
+    start = trimmed_state(
+        dm, np.zeros(3), np.array([0.0, 300.0, 600.0]), np.full(3, ALT_M), np.zeros(3)
+    )
+    steering = Steering(
+        np.full(3, 3000.0),
+        np.array([0.0, 1000.0, -2000.0]),
+        np.full(3, ALT_M),
+        np.array([False, False, True]),
+    )
+    stepped = periods = start
+    alerted = False
+    for _ in range(100):
+        stepped = fly(dm, cfg, world, stepped, steering)
+        for _ in range(dm.control_substeps):
+            periods = advance(dm, control_update(dm, cfg, world, periods, steering))
+        alerted |= stepped.proximity.any_alert
+        np.testing.assert_allclose(
+            stepped.position_ned_m, periods.position_ned_m, rtol=0, atol=1e-9
+        )
+        np.testing.assert_allclose(stepped.x, periods.x, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(stepped.controls, periods.controls, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            stepped.heading_offset_rad, periods.heading_offset_rad, rtol=0, atol=1e-9
+        )
+        np.testing.assert_allclose(
+            stepped.proximity.port_range_m, periods.proximity.port_range_m, rtol=0, atol=1e-9
+        )
+    assert alerted  # the obstacle ahead of vehicle 0 was seen
+    assert stepped.time_s == pytest.approx(20.0)
 
 
 @pytest.fixture(scope="module")
@@ -133,37 +185,48 @@ def continuous_turn():
     return solve_ivp(rhs, (0.0, 60.0), y0, rtol=1e-9, atol=1e-9, dense_output=True)
 
 
-def worst_gap_to_continuous_m(continuous_turn, control_hz: float) -> float:
-    """Largest distance, metres, between the simulator and the continuous closed loop."""
-    control_dt_s = 1.0 / control_hz
-    substeps = max(1, round(control_dt_s * 50.0))  # physics at 50 Hz or the control rate
-    dm = discretise(puma_model(load_puma_tables()), control_dt_s, substeps)
-    cfg = pack_config([VehicleConfig()], control_dt_s)
+def worst_gap_to_continuous_m(continuous_turn, control_hz: float | None = None) -> float:
+    """Largest distance, metres, between the simulator and the continuous closed loop.
+
+    The simulator flies as a :class:`Fleet` does (:func:`fly`, 0.2 s steps, the
+    gap taken after each), at the default controller rate when `control_hz` is
+    None, else at `control_hz` (a whole number of updates per step) with the
+    physics at 50 Hz or the control rate if faster.
+    """
+    model = puma_model(load_puma_tables())
+    if control_hz is None:
+        dm = discretise(model, DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS)
+    else:
+        updates = round(DEFAULT_CONTROL_DT_S * control_hz)
+        dm = discretise(
+            model, DEFAULT_CONTROL_DT_S, updates * max(1, round(50.0 / control_hz)), updates
+        )
+    cfg = pack_config([VehicleConfig()], dm.controller_dt_s)
     steering = Steering(np.array([0.0]), np.array([1e6]), np.array([ALT_M]), np.array([False]))
     state = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
     worst_m = 0.0
-    for _ in range(round(60.0 * control_hz)):
-        state = advance(dm, control_update(dm, cfg, World(), state, steering))
+    for _ in range(round(60.0 / dm.control_dt_s)):
+        state = fly(dm, cfg, World(), state, steering)
         truth = continuous_turn.sol(state.time_s)[9:12]
         worst_m = max(worst_m, float(np.linalg.norm(state.position_ned_m[0] - truth)))
     assert math.degrees(state.x[0, S.PSI]) == pytest.approx(90.0, abs=3.0)  # it turned
     return worst_m
 
 
-def test_closed_loop_at_100_hz_control_stays_within_1_m_of_the_continuous_closed_loop(
+def test_the_default_closed_loop_stays_within_1_m_of_the_continuous_closed_loop(
     continuous_turn,
 ) -> None:
-    """The issue's criterion, met at 100 Hz control (0.60 m): discrete plant and
-    controllers within 1 m of their continuous-time integration over a 60 s
-    manoeuvre with a 90 deg turn. The gap crosses 1 m at about 61 Hz; the
-    default 5 Hz is 12 m away (next test)."""
-    assert worst_gap_to_continuous_m(continuous_turn, 100.0) < 1.0
+    """The issue's criterion at the default rates (100 Hz control and physics):
+    discrete plant and controllers within 1 m of their continuous-time
+    integration over a 60 s manoeuvre with a 90 deg turn. The gap crosses 1 m
+    at about 61 Hz control; 5 Hz is 12 m away (next test)."""
+    assert worst_gap_to_continuous_m(continuous_turn) < 1.0
 
 
 def test_the_gap_to_the_continuous_closed_loop_is_the_control_sampling_first_order(
     continuous_turn,
 ) -> None:
-    """At the default 5 Hz the gap is 12 m: what a lag of one control period
+    """At 5 Hz control the gap is 12 m: what a lag of one control period
     makes of a 90 deg turn at 42.08 m/s (42.08 * sqrt(2) * 0.2 s = 11.9 m, the
     two paths' directions after the turn being 90 deg apart). It halves with
     the period, so it is the controllers' sampling, not the integration (that
@@ -267,9 +330,9 @@ def test_telemetry_snapshot_holds_what_a_mavlink_node_needs(dm) -> None:
     assert t.u_mps == pytest.approx(42.08, abs=0.5)
     assert t.down_m == pytest.approx(-ALT_M, abs=1.0)
     # Obstacle dead ahead: both sectors see it. The reading is the one taken at the
-    # last control update, 0.8 s in: edge at 350 - 0.8 * 42.08 - 30 = 286.3 m.
+    # last control update, 0.99 s in: edge at 350 - 0.99 * 42.08 - 30 = 278.3 m.
     assert t.proximity.port_alert and t.proximity.starboard_alert
-    assert t.proximity.starboard_range_m == pytest.approx(286.3, abs=0.5)
+    assert t.proximity.starboard_range_m == pytest.approx(278.3, abs=0.5)
     assert t.proximity.heading_offset_rad == pytest.approx(math.pi / 2)
     assert t.current_index == 0
     far = fleet.telemetry(1)  # 300 m east, heading north: nothing in its sectors
