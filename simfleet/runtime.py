@@ -142,8 +142,8 @@ async def _run(
                 group.serve(host.time_s + dt - _EPSILON_S, before=True)
                 host.step()
                 group.flush()  # what the step queued (alerts, items reached)
-            now_s = clock()
-            deadline = group.serve(min(now_s, host.time_s + dt - _EPSILON_S), before=True)
+            until_s = min(clock(), host.time_s + dt - _EPSILON_S)
+            deadline = group.serve(until_s, before=True)
             now = time.monotonic()
             if not options.quiet and now >= next_status:
                 next_status = now + options.status_period_s
@@ -154,7 +154,7 @@ async def _run(
             if deadline is not None and deadline < wake_s:
                 wake_s = deadline
             delay = (wake_s - clock.free_running_s()) / speedup
-            if deadline is not None and deadline <= now_s:
+            if deadline is not None and deadline < until_s:
                 delay = max(delay, 0.001)  # a service that does not move its deadline
             await group.sleep(min(delay, _MAX_SLEEP_WALL_S), wake_s)
     finally:
