@@ -175,9 +175,15 @@ class Node:
         if now_s is not None:
             self.now_s = now_s
         out: list[tuple[bytes, Address | None]] = []
+        services = self.services
+        for service in services:
+            if service._outbox:
+                break
+        else:
+            return out  # nothing queued: the common case after a delivery
         encode = self.codec.encode
         route = self._route
-        for service in self.services:
+        for service in services:
             queued = service._outbox
             if not queued:
                 continue

@@ -192,7 +192,10 @@ class LockstepNetwork:
         return float(best), best_att
 
     def _pump(self, att: _Attachment) -> None:
-        for data, dest in att.node.datagrams_to_send(self.now_s):
+        out = att.node.datagrams_to_send(self.now_s)
+        if not out:
+            return
+        for data, dest in out:
             if dest is None:
                 for addr in att.node.broadcast_addresses(att.outputs, self.now_s):
                     self._transmit(att.address, addr, data)

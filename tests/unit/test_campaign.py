@@ -138,7 +138,7 @@ def test_progress_plain_lines_and_estimate(tmp_path: Path) -> None:
                 "tcp://127.0.0.1:1",
             ],
             "choose one",
-        ),  # fmt: skip
+        ),
         (["campaign", "missing.yaml", "--runs", "1"], "missing.yaml"),
         (["campaign", "--runs", "1"], "mission FILE"),
         (["campaign", "--resume", "RESUME"], "not a campaign folder"),
