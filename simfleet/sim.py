@@ -59,11 +59,13 @@ _U, _V, _W, _PHI, _THETA, _PSI = S.U, S.V, S.W, S.PHI, S.THETA, S.PSI
 
 #: Simulation step, seconds: what one :meth:`Fleet.step` advances (5 Hz).
 DEFAULT_CONTROL_DT_S = 0.2
-#: Physics steps per simulation step: the motion is integrated at 100 Hz.
-DEFAULT_PHYSICS_SUBSTEPS = 20
+#: Physics steps per simulation step: the motion is integrated at 80 Hz.
+DEFAULT_PHYSICS_SUBSTEPS = 16
 #: Controller updates per simulation step (sensing, guidance, avoidance, the PID
-#: loops): 100 Hz, one per physics step, the default of
-#: :func:`simfleet.model.discretise`.
+#: loops): 80 Hz, one per physics step, the default of
+#: :func:`simfleet.model.discretise`. Fine enough for the closed loop to stay
+#: within 0.75 m of its continuous-time integration over a 90 deg turn (1 m is
+#: crossed at about 62 Hz); 100 Hz would be 0.60 m at a fifth more cost.
 DEFAULT_CONTROL_SUBSTEPS = DEFAULT_PHYSICS_SUBSTEPS
 
 

@@ -15,6 +15,7 @@ from simfleet.model import LinearModel, S, discretise, ned_velocity_mps, puma_mo
 from simfleet.puma_data import load_puma_tables
 from simfleet.sim import (
     DEFAULT_CONTROL_DT_S,
+    DEFAULT_CONTROL_SUBSTEPS,
     DEFAULT_PHYSICS_SUBSTEPS,
     Fleet,
     FleetState,
@@ -45,10 +46,10 @@ def plant_rhs(model: LinearModel, x: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant() -> None:
-    """The default physics step (ZOH at 100 Hz, trapezoidal position) against
+    """The default physics step (ZOH at 80 Hz, trapezoidal position) against
     solve_ivp on the continuous plant, both flown by the same controller sampled
-    at 5 Hz (so that each side holds its controls over 20 physics steps, and
-    solve_ivp is called 300 times, not 6000), each loop closed on its own
+    at 5 Hz (so that each side holds its controls over 16 physics steps, and
+    solve_ivp is called 300 times, not 4800), each loop closed on its own
     trajectory over a 60 s, 90 deg turn: isolates the integration error from the
     controller's sampling."""
     dm = discretise(
@@ -99,7 +100,8 @@ def test_one_step_is_its_controller_periods_in_one_compiled_call(dm) -> None:
     """fly (what Fleet.step runs) is dm.control_substeps times control_update
     then advance, to rounding (the moving obstacles are placed at t0 + k dt, not
     at a time summed period by period), past moving obstacles, orbiting or not."""
-    assert dm.control_substeps == 20 and dm.controller_dt_s == pytest.approx(0.01)
+    assert dm.control_substeps == DEFAULT_CONTROL_SUBSTEPS > 1
+    assert dm.controller_dt_s == pytest.approx(DEFAULT_CONTROL_DT_S / DEFAULT_CONTROL_SUBSTEPS)
     world = World(
         obstacles=Obstacles(
             np.array([350.0, 800.0]),
@@ -216,10 +218,11 @@ def worst_gap_to_continuous_m(continuous_turn, control_hz: float | None = None) 
 def test_the_default_closed_loop_stays_within_1_m_of_the_continuous_closed_loop(
     continuous_turn,
 ) -> None:
-    """The issue's criterion at the default rates (100 Hz control and physics):
+    """The issue's criterion at the default rates (80 Hz control and physics):
     discrete plant and controllers within 1 m of their continuous-time
-    integration over a 60 s manoeuvre with a 90 deg turn. The gap crosses 1 m
-    at about 61 Hz control; 5 Hz is 12 m away (next test)."""
+    integration over a 60 s manoeuvre with a 90 deg turn (0.75 m; 0.60 m at
+    100 Hz). The gap crosses 1 m at about 62 Hz control; 5 Hz is 12 m away
+    (next test)."""
     assert worst_gap_to_continuous_m(continuous_turn) < 1.0
 
 
@@ -330,9 +333,9 @@ def test_telemetry_snapshot_holds_what_a_mavlink_node_needs(dm) -> None:
     assert t.u_mps == pytest.approx(42.08, abs=0.5)
     assert t.down_m == pytest.approx(-ALT_M, abs=1.0)
     # Obstacle dead ahead: both sectors see it. The reading is the one taken at the
-    # last control update, 0.99 s in: edge at 350 - 0.99 * 42.08 - 30 = 278.3 m.
+    # last control update, 1 - 1/80 s in: edge at 350 - 0.9875 * 42.08 - 30 = 278.4 m.
     assert t.proximity.port_alert and t.proximity.starboard_alert
-    assert t.proximity.starboard_range_m == pytest.approx(278.3, abs=0.5)
+    assert t.proximity.starboard_range_m == pytest.approx(278.4, abs=0.5)
     assert t.proximity.heading_offset_rad == pytest.approx(math.pi / 2)
     assert t.current_index == 0
     far = fleet.telemetry(1)  # 300 m east, heading north: nothing in its sectors
