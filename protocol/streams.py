@@ -103,13 +103,18 @@ class StreamScheduler(Microservice):
         build: Callable[[int, float], MAVLinkMessage | None] | None = None,
         *,
         start_s: float = 0.0,
+        phase: float = 0.0,
     ) -> None:
+        """``phase`` (0..1): each stream's first message comes that fraction of its own
+        interval after ``start_s``; many vehicles given different phases spread their
+        telemetry over the period instead of all sending at once."""
         super().__init__()
         self.build = build
-        self._streams: dict[int, _Stream] = {
-            int(msg_id): _Stream(float(hz), _interval(float(hz)), start_s)
-            for msg_id, hz in defaults_hz.items()
-        }
+        self._streams: dict[int, _Stream] = {}
+        for msg_id, hz in defaults_hz.items():
+            interval = _interval(float(hz))
+            first_s = start_s + phase * interval if interval is not None else start_s
+            self._streams[int(msg_id)] = _Stream(float(hz), interval, first_s)
         self._next_due_s = self._earliest()
 
     # -- queries ----------------------------------------------------------------

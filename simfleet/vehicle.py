@@ -55,6 +55,10 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     m.MAVLINK_MSG_ID_DISTANCE_SENSOR: 5.0,
 }
 
+#: Vehicle ``index`` starts each stream ``(index % STREAM_PHASES) / STREAM_PHASES`` of
+#: its interval in (a 10 Hz stream 0..90 ms, a 1 Hz one 0..0.9 s).
+STREAM_PHASES = 10
+
 #: The two forward sensors as DISTANCE_SENSOR ids and orientations: the port
 #: sector spans -60..0 deg off the nose, starboard 0..60 deg, nearest 45-deg step.
 _DISTANCE_SENSORS = (
@@ -86,8 +90,10 @@ class VehicleSite:
 class _Telemetry(StreamScheduler):
     """The stream scheduler, building (possibly several) messages per due id."""
 
-    def __init__(self, build_all: Callable[[int, float], list[MAVLinkMessage]]) -> None:
-        super().__init__(DEFAULT_RATES_HZ)
+    def __init__(
+        self, build_all: Callable[[int, float], list[MAVLinkMessage]], phase: float = 0.0
+    ) -> None:
+        super().__init__(DEFAULT_RATES_HZ, phase=phase)
         self._build_all = build_all
 
     def handle_timer(self, now_s: float) -> None:
@@ -133,7 +139,10 @@ class MavlinkVehicle(Node):
             m.MAV_STATE_ACTIVE,
         )
         self.mission = MissionServer(system_id, 1, current_interval_s=None)
-        self.telemetry_streams = _Telemetry(self._build)
+        # Streams start staggered by vehicle (as separate autopilots would be), so a big
+        # fleet's telemetry is spread over the period instead of due all at once.
+        phase = (index % STREAM_PHASES) / STREAM_PHASES
+        self.telemetry_streams = _Telemetry(self._build, phase=phase)
         self.params = ParamStore()
         self._declare_params()
         self.commands = CommandServer(
