@@ -60,13 +60,15 @@ def make_fleet(dm: DiscreteModel, n: int) -> Fleet:
     return fleet
 
 
-def time_fleet(dm: DiscreteModel, n: int, sim_s: float) -> float:
+def time_fleet(dm: DiscreteModel, n: int, sim_s: float) -> tuple[float, float]:
+    """(wall-clock, process-CPU) real-time factors: on a shared machine the
+    second is what the run would get with a core to itself."""
     fleet = make_fleet(dm, n)
     steps = round(sim_s / dm.control_dt_s)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         fleet.step()
-    return sim_s / (time.perf_counter() - start)
+    return sim_s / (time.perf_counter() - start), sim_s / (time.process_time() - cpu)
 
 
 def time_baseline(dm: DiscreteModel, n: int, sim_s: float, per_physics_step: bool) -> float:
@@ -104,22 +106,23 @@ def main() -> None:
     make_fleet(dm, 1).step()
     cases = [(4, 600.0, 2000.0), (1000, 60.0, 50.0)]
     print(
+        f"load average {os.getloadavg()[0]:.1f}, "
         f"control {1 / dm.controller_dt_s:.0f} Hz, physics {1 / dm.physics_dt_s:.0f} Hz, "
         f"step {dm.control_dt_s} s, "
         f"cores {os.cpu_count()}"
     )
     print(
-        f"{'vehicles':>8} {'sim s':>6} {'RTF':>9} {'target':>7} "
+        f"{'vehicles':>8} {'sim s':>6} {'RTF':>9} {'CPU RTF':>9} {'target':>7} "
         f"{'bare phys':>10} {'ratio':>6} {'bare step':>10} {'ratio':>6}"
     )
     for n, sim_s, target in cases:
         if args.quick:
             sim_s /= 20
-        rtf = time_fleet(dm, n, sim_s)
+        rtf, cpu_rtf = time_fleet(dm, n, sim_s)
         bare_phys = time_baseline(dm, n, sim_s, per_physics_step=True)
         bare_ctrl = time_baseline(dm, n, sim_s, per_physics_step=False)
         print(
-            f"{n:>8} {sim_s:>6.0f} {rtf:>8.0f}x {target:>6.0f}x "
+            f"{n:>8} {sim_s:>6.0f} {rtf:>8.0f}x {cpu_rtf:>8.0f}x {target:>6.0f}x "
             f"{bare_phys:>9.0f}x {bare_phys / rtf:>6.1f} {bare_ctrl:>9.0f}x {bare_ctrl / rtf:>6.1f}"
         )
 

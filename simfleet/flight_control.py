@@ -77,11 +77,13 @@ class AutopilotGains:
         return (self.altitude, self.surge, self.sway, self.yaw)
 
 
-#: Tuned on the 81.8 kt Puma at 5 Hz control: the gains place every mode of the
-#: linearised closed loop (plant, integrators, derivative terms) at a damping
-#: ratio of 0.55 or more; the slowest modes are the integrators (time
-#: constants 10-25 s). Limits of +-0.05 rad (2.9 deg) keep the controls in the
-#: small-perturbation range; a 90 deg turn uses at most about 1.3 deg.
+#: Tuned on the 81.8 kt Puma at 5 Hz control, where the gains place every mode
+#: of the linearised closed loop (plant, integrators, derivative terms) at a
+#: damping ratio of 0.55 or more; the slowest modes are the integrators (time
+#: constants 10-25 s). Kept unchanged at the 80 Hz default (not re-placed
+#: there; the flown responses, tests/unit/test_flight_control.py, are as good
+#: or better). Limits of +-0.05 rad (2.9 deg) keep the controls in the
+#: small-perturbation range; a 90 deg turn uses at most about 1.0 deg.
 DEFAULT_GAINS = AutopilotGains(
     altitude=PidGains(kp=0.0037, ki=0.00036, kd=0.0066, limit_rad=0.05),
     surge=PidGains(kp=0.0029, ki=0.0002, kd=0.010, limit_rad=0.05),

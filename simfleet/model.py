@@ -343,7 +343,7 @@ def ned_velocity_mps(model: LinearModel, x: NDArray[np.float64]) -> NDArray[np.f
 
 @dataclass(frozen=True)
 class Propagation:
-    """Result of holding the controls over one control period.
+    """Result of holding the controls over one simulation step (``control_dt_s``).
 
     Attributes
     ----------
@@ -366,7 +366,7 @@ def propagate(
     controls: NDArray[np.float64],
     velocity_ned_mps: NDArray[np.float64],
 ) -> Propagation:
-    """Advance a fleet by one control period with the controls held (zero-order hold).
+    """Advance a fleet by one simulation step with the controls held (zero-order hold).
 
     Each physics substep's state comes straight from the period's start through
     the stacked matrices (no rounding builds up from substep to substep);

@@ -1,18 +1,23 @@
 """Fixed-step, deterministic simulation of a fleet of Pumas in one world.
 
-Two rates: the control period (sensing, guidance, avoidance, the PID loops;
-controls then held) and the physics step (``physics_substeps`` per control
-period, each a product with the stacked transition matrices, see
-:func:`simfleet.model.propagate`). There is no wall clock: time advances only
-by :meth:`Fleet.step`.
+Three periods: the step (``control_dt_s``, 0.2 s, what :meth:`Fleet.step`
+advances: waypoint-reached tests, route changes, turbulence, telemetry), the
+controller period (``control_substeps`` per step, 80 Hz by default: sensing,
+guidance, avoidance, the PID loops; controls then held) and the physics step
+(a whole number per controller period, one by default; see
+:class:`simfleet.model.DiscreteModel`). There is no wall clock: time advances
+only by :meth:`Fleet.step`.
 
-The core is :func:`control_update` plus :func:`simfleet.model.propagate`: pure
-functions of per-vehicle arrays, each one compiled loop over the vehicles
-calling the scalar laws of the other modules (:mod:`simfleet.jit`); with a few
-vehicles a step costs the call overhead of a handful of numpy and numba calls,
-not one per operation. The :class:`Fleet` around them keeps each vehicle's
-route (replaceable at run time, as the MAVLink mission protocol will need),
-its run-time configuration, and turns state into telemetry snapshots. Vehicles are indexed from 0.
+The core is :func:`fly`: one step, every controller period of it (control
+update then physics) for every vehicle in one compiled loop calling the
+scalar laws of the other modules (:mod:`simfleet.jit`), so a step costs the
+Python around one kernel call whatever the controller rate.
+:func:`control_update` and :func:`advance` are one controller period's two
+halves (the same kernel), for tests against continuous-time integrations.
+The :class:`Fleet` around them keeps each vehicle's route (replaceable at run
+time, as the MAVLink mission protocol will need), its run-time
+configuration, and turns state into telemetry snapshots. Vehicles are
+indexed from 0.
 """
 
 from __future__ import annotations
@@ -115,7 +120,7 @@ class PackedConfig:
 
 
 def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> PackedConfig:
-    """Stack per-vehicle configurations for the compiled core at a control period (s)."""
+    """Stack per-vehicle configurations for the compiled core at a controller period (s)."""
 
     def column(name: str) -> NDArray[np.float64]:
         return np.array([getattr(c, name) for c in configs], dtype=np.float64)
@@ -676,7 +681,7 @@ class Telemetry:
     fitness : float
         Primary-sensor fitness, 0..1.
     proximity : ProximityTelemetry
-        As read at the last control update (at most one control period old).
+        As read at the last controller update (at most one controller period old).
     current_index : int or None
         Route item being flown; None while orbiting.
     """
@@ -772,12 +777,12 @@ class StartPose:
 
 
 class Fleet:
-    """N simulated Pumas in one world, stepped one control period at a time.
+    """N simulated Pumas in one world, stepped 0.2 s (``dm.control_dt_s``) at a time.
 
     Parameters
     ----------
     dm : DiscreteModel
-        The discretised model (sets the control period and physics step).
+        The discretised model (sets the step, the controller period and the physics step).
     world : World
         Targets and obstacles.
     starts : sequence of StartPose
@@ -787,7 +792,7 @@ class Fleet:
     rng : numpy.random.Generator
         Source of turbulence; the only randomness in the simulation.
     gust_mps : float
-        Standard deviation of the random body-velocity kick per control period,
+        Standard deviation of the random body-velocity kick per step (0.2 s),
         m/s (0 for still air).
 
     Notes
@@ -849,7 +854,8 @@ class Fleet:
 
     @property
     def control_dt_s(self) -> float:
-        """Control period, seconds: the time one :meth:`step` advances."""
+        """The step, seconds: the time one :meth:`step` advances (controllers run
+        ``dm.control_substeps`` times in it)."""
         return self._dm.control_dt_s
 
     def config(self, vehicle: int) -> VehicleConfig:
@@ -929,7 +935,8 @@ class Fleet:
         return events
 
     def step(self) -> list[WaypointReached]:
-        """Advance one control period; returns the waypoints reached at its start."""
+        """Advance one step (its controller periods in one compiled call); returns the
+        waypoints reached at its start."""
         events = self._advance_routes()
         steering = Steering(
             north_m=self._target_north_m,
