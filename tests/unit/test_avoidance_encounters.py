@@ -134,6 +134,7 @@ def test_random_encounters_static_and_moving_are_avoided(dm, seed: int) -> None:
         f"(radius {out.radius_m[worst]:.0f} m)"
     )
     # Known limit: a large circle (mostly >= 100 m radius) moving at 5-10 m/s across
-    # the avoidance turn still catches about 1 encounter in 60 (seeds 1-3: 7 of 600).
+    # the avoidance turn still catches about 1 encounter in 100 (seeds 1-3: 5 of 600
+    # at 80 Hz control; 7 of 600 at 5 Hz).
     assert hit[~static].mean() <= 0.03
     assert np.degrees(out.max_bank_rad.max()) < 37.0
