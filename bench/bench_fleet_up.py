@@ -6,8 +6,9 @@ a listener bound here receives everything for ``--seconds`` wall seconds
 rate) and the lag: receive wall time minus ``time_boot_ms``, relative to the
 smallest such offset of that vehicle (so a constant clock offset drops out;
 what remains is how late a message arrives against the vehicle's own
-schedule). A stream is on time when its rate is >= 9.5 Hz and its p99 lag
-is under one period (100 ms).
+schedule; `simfleet up` stamps each message with its scheduled time, so
+this is all of its lateness). A stream is on time when its rate is >= 9.5 Hz
+and its p99 lag is under one period (100 ms).
 
 Part 2: 4 vehicles at growing speedups: the achieved speedup is the span of
 ``time_boot_ms`` over the wall span at the listener.

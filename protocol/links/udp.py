@@ -201,7 +201,8 @@ class UdpEndpoint:
         transport = self._transport
         assert transport is not None and self._sock is not None
         try:
-            if transport.get_write_buffer_size():
+            # (asyncio's datagram transports have it; typeshed's DatagramTransport not)
+            if transport.get_write_buffer_size():  # type: ignore[attr-defined]
                 transport.sendto(data, addr)  # keep the order behind what is buffered
             else:
                 self._sock.sendto(data, addr)

@@ -137,3 +137,11 @@ def test_served_at_each_deadline_in_turn_a_late_host_still_gets_every_message() 
             s.handle_timer(deadline)
     assert stamps == pytest.approx([0.1 * i for i in range(11)])
     assert s.get_timer() == pytest.approx(1.1)
+
+
+def test_a_phase_delays_each_streams_first_message_by_that_fraction_of_its_interval() -> None:
+    s = StreamScheduler({GPI: 10.0, SYS: 1.0, VFR: 0.0}, phase=0.5, start_s=2.0)
+    assert s.get_timer() == pytest.approx(2.05)
+    assert s.due(2.05) == [GPI]
+    assert s.due(2.5) == [SYS, GPI]  # GPI at 2.15 .. 2.45 missed: once, no burst
+    assert count_due(s, 3.0, 13.0) == {GPI: 100, SYS: 10}
