@@ -22,6 +22,8 @@ from simfleet.vehicle import MavlinkVehicle, VehicleSite
 
 #: Steps are taken while the next one ends within this of the requested time.
 _EPSILON_S = 1e-9
+#: At most this many stream phases (see ``MavlinkVehicle``'s ``stream_phase``).
+STREAM_PHASES = 10
 
 
 class FleetHost:
@@ -56,7 +58,14 @@ class FleetHost:
             mission, [start_pose(mission, s, centre) for s in ids], seed=self.seed
         )
         site = VehicleSite(mission.origin, mission.altitude_m)
-        self.vehicles = [MavlinkVehicle(self.fleet, i, site, s) for i, s in enumerate(ids)]
+        # A big fleet's streams start at staggered phases (up to ten, one per ten vehicles):
+        # 200 vehicles' messages due at one instant made the last ones late; a few
+        # vehicles stay in step (fewer wake-ups at a high speedup).
+        phases = max(1, min(STREAM_PHASES, len(ids) // 10))
+        self.vehicles = [
+            MavlinkVehicle(self.fleet, i, site, s, stream_phase=(i % phases) / phases)
+            for i, s in enumerate(ids)
+        ]
         self._obstacles = world_of(mission, self.seed).obstacles
         self._clearance_m = np.full((n, len(self._obstacles.radius_m)), np.inf)
         self._record_clearance()

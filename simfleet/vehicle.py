@@ -55,9 +55,6 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     m.MAVLINK_MSG_ID_DISTANCE_SENSOR: 5.0,
 }
 
-#: Vehicle ``index`` starts each stream ``(index % STREAM_PHASES) / STREAM_PHASES`` of
-#: its interval in (a 10 Hz stream 0..90 ms, a 1 Hz one 0..0.9 s).
-STREAM_PHASES = 10
 
 #: The two forward sensors as DISTANCE_SENSOR ids and orientations: the port
 #: sector spans -60..0 deg off the nose, starboard 0..60 deg, nearest 45-deg step.
@@ -120,10 +117,18 @@ class MavlinkVehicle(Node):
         The vehicle's index in the fleet (0-based).
     site : VehicleSite
         Mission origin and cruise altitude.
+    stream_phase : float, optional
+        0..1: each telemetry stream starts this fraction of its interval in.
     """
 
     def __init__(
-        self, fleet: Fleet, index: int, site: VehicleSite, system_id: int | None = None
+        self,
+        fleet: Fleet,
+        index: int,
+        site: VehicleSite,
+        system_id: int | None = None,
+        *,
+        stream_phase: float = 0.0,
     ) -> None:
         self.fleet = fleet
         self.index = index
@@ -139,10 +144,9 @@ class MavlinkVehicle(Node):
             m.MAV_STATE_ACTIVE,
         )
         self.mission = MissionServer(system_id, 1, current_interval_s=None)
-        # Streams start staggered by vehicle (as separate autopilots would be), so a big
-        # fleet's telemetry is spread over the period instead of due all at once.
-        phase = (index % STREAM_PHASES) / STREAM_PHASES
-        self.telemetry_streams = _Telemetry(self._build, phase=phase)
+        # Each stream's first message comes stream_phase (0..1) of its interval in: a host
+        # staggers a big fleet so its telemetry is spread over the period.
+        self.telemetry_streams = _Telemetry(self._build, phase=stream_phase)
         self.params = ParamStore()
         self._declare_params()
         self.commands = CommandServer(
