@@ -14,7 +14,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -28,6 +27,7 @@ from gcs.score import TargetScore, score_targets
 from gcs.serve import serve
 from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation
 from protocol.links.lockstep import LockstepNetwork
+from protocol.links.udp import free_port_block
 from protocol.mission_file import Mission, MissionPlan
 from simfleet.fleet_host import FleetHost
 
@@ -175,29 +175,6 @@ def stop_process(process: subprocess.Popen[bytes]) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-
-
-def free_port_block(count: int, host: str = "127.0.0.1") -> int:
-    """A base port P with P+1..P+count free for UDP right now (best effort)."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind((host, 0))
-            base = probe.getsockname()[1]
-        if base + count > 65535:
-            continue
-        sockets = []
-        try:
-            for i in range(1, count + 1):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                sockets.append(s)
-                s.bind((host, base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in sockets:
-                s.close()
-    raise OSError(f"no block of {count} free UDP ports on {host}")
 
 
 def _finish(

@@ -28,6 +28,7 @@ from typing import Any
 
 from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.links.udp import free_port_block
 
 m = mavlink
 LOOPBACK = "127.0.0.1"
@@ -64,27 +65,6 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((LOOPBACK, 0))
         return int(s.getsockname()[1])
-
-
-def _free_base_port(n: int) -> int:
-    """A base port with base+1 .. base+n all bindable now (racy by nature; retried)."""
-    for _ in range(50):
-        base = free_udp_port() - 1
-        if base + n > 65535:
-            continue
-        socks: list[socket.socket] = []
-        try:
-            for i in range(1, n + 1):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind((LOOPBACK, base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free block of UDP ports")
 
 
 _ENDPOINT = re.compile(r"^vehicle (\d+): udp ([^:]+):(\d+)$")
@@ -137,7 +117,7 @@ class FleetProcess:
         for out in outs if outs is not None else [f"{LOOPBACK}:{free_udp_port()}"]:
             out_args += ["--out", out]
         for _attempt in range(5):
-            base = _free_base_port(n)
+            base = free_port_block(n, LOOPBACK)
             args = [
                 "--mission", str(mission), "--n", str(n), "--speedup", f"{speedup:g}",
                 "--base-port", str(base), "--bind", LOOPBACK, *out_args, *extra,

@@ -54,6 +54,29 @@ DEFAULT_MAX_SLEEP_S = 0.05
 DEFAULT_MAX_CATCH_UP_WALL_S = 0.25
 
 
+def free_port_block(count: int, host: str = "127.0.0.1") -> int:
+    """A base port P with P+1..P+count free for UDP right now (best effort)."""
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind((host, 0))
+            base = probe.getsockname()[1]
+        if base + count > 65535:
+            continue
+        sockets = []
+        try:
+            for i in range(1, count + 1):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sockets.append(s)
+                s.bind((host, base + i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in sockets:
+                s.close()
+    raise OSError(f"no block of {count} free UDP ports on {host}")
+
+
 def parse_host_port(text: str) -> Address:
     """``"127.0.0.1:14550"`` -> ``("127.0.0.1", 14550)``; raises ValueError with the text."""
     host, sep, port = text.rpartition(":")
