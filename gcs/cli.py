@@ -135,6 +135,10 @@ def _campaign(args: argparse.Namespace) -> int:
         )  # fmt: skip
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"\ngcs: interrupted; finished runs are in {out}/campaign.csv "
+              f"(continue: gcs campaign --resume {out})", file=sys.stderr)  # fmt: skip
+        return 130
     print((out / "summary.md").read_text().split("\n\n", 2)[2].split("\n\n")[0])
     print(f"{outcome.ran} runs in {outcome.wall_time_s:.1f} s; wrote {out}/campaign.csv, "
           "summary.md, campaign.png")  # fmt: skip
