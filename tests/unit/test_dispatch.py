@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 from gcs.dispatch import Dispatcher
 
-
 ALL = range(1, 10)
 
 
