@@ -240,13 +240,55 @@ def control_update(
     each followed by :func:`advance`, in one compiled call.
     """
     obstacles = world.obstacles
+    out, any_alert = _run_rows(
+        dm, config, world, state, steering, state.x, state.position_ned_m,
+        state.velocity_ned_mps, substeps=1, integrate=False,
+    )  # fmt: skip
+    controls, integral, heading, offset, hold, port, starboard = out
+    reading = (
+        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
+    )
+    return FleetState(
+        time_s=state.time_s,
+        x=state.x,
+        position_ned_m=state.position_ned_m,
+        velocity_ned_mps=state.velocity_ned_mps,
+        controls=controls,
+        integral=integral,
+        heading_command_rad=heading,
+        heading_offset_rad=offset,
+        proximity=reading,
+        avoidance_hold_m=hold,
+    )
+
+
+def _run_rows(
+    dm: DiscreteModel,
+    config: PackedConfig,
+    world: World,
+    state: FleetState,
+    steering: Steering,
+    x: NDArray[np.float64],
+    position_ned_m: NDArray[np.float64],
+    velocity_ned_mps: NDArray[np.float64],
+    *,
+    substeps: int,
+    integrate: bool,
+) -> tuple[tuple[NDArray[np.float64], ...], bool]:
+    """The compiled fleet loop: `substeps` controller periods, with physics if `integrate`.
+
+    `x`, `position_ned_m` and `velocity_ned_mps` are advanced in place when
+    integrating; returns the new control state (controls, integral, heading,
+    offset, hold, port, starboard) and whether any sensor alerted.
+    """
+    obstacles = world.obstacles
     out = _copy_control_state(state)
     gains = config.gains
     model = dm.model
     any_alert = _fly_rows(
-        state.x,
-        state.position_ned_m,
-        state.velocity_ned_mps,
+        x,
+        position_ned_m,
+        velocity_ned_mps,
         *out,
         steering.north_m,
         steering.east_m,
@@ -275,25 +317,10 @@ def control_update(
         model.trim_vector,
         state.time_s,
         dm.controller_dt_s,
-        1,
-        False,
+        substeps,
+        integrate,
     )
-    controls, integral, heading, offset, hold, port, starboard = out
-    reading = (
-        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
-    )
-    return FleetState(
-        time_s=state.time_s,
-        x=state.x,
-        position_ned_m=state.position_ned_m,
-        velocity_ned_mps=state.velocity_ned_mps,
-        controls=controls,
-        integral=integral,
-        heading_command_rad=heading,
-        heading_offset_rad=offset,
-        proximity=reading,
-        avoidance_hold_m=hold,
-    )
+    return out, any_alert
 
 
 def _copy_control_state(
@@ -574,44 +601,10 @@ def fly(
     x = state.x.copy()
     position = state.position_ned_m.copy()
     velocity = state.velocity_ned_mps.copy()
-    out = _copy_control_state(state)
-    gains = config.gains
-    model = dm.model
-    any_alert = _fly_rows(
-        x,
-        position,
-        velocity,
-        *out,
-        steering.north_m,
-        steering.east_m,
-        steering.altitude_m,
-        steering.orbiting,
-        gains.kp,
-        gains.ki,
-        gains.kd,
-        gains.limit_rad,
-        config.proximity_range_m,
-        config.avoidance_enabled,
-        config.filter_gain,
-        config.filter_max_step_rad,
-        config.filter_avoidance_max_step_rad,
-        config.orbit_radius_m,
-        obstacles.north_m,
-        obstacles.east_m,
-        obstacles.velocity_north_mps,
-        obstacles.velocity_east_mps,
-        obstacles.radius_m,
-        model.a,
-        model.b,
-        dm.phi_ctl,
-        dm.gamma_ctl,
-        dm.physics_dt_s,
-        model.trim_vector,
-        state.time_s,
-        dm.controller_dt_s,
-        dm.control_substeps,
-        True,
-    )
+    out, any_alert = _run_rows(
+        dm, config, world, state, steering, x, position, velocity,
+        substeps=dm.control_substeps, integrate=True,
+    )  # fmt: skip
     if gust_mps is not None:
         x[:, S.U : S.W + 1] += gust_mps
     controls, integral, heading, offset, hold, port, starboard = out
