@@ -28,7 +28,7 @@ def table(speed_kt: float):
 
 def test_eigenvalues_at_80_kt_match_padfield() -> None:
     eig = np.linalg.eigvals(table(80.0).a8)
-    # /work/shared/puma/README.md, from Padfield Appendix 4B.3.
+    # shared/puma/README.md (the project brief), from Padfield Appendix 4B.3.
     expected = [
         -1.517,
         -0.926 + 1.050j,
