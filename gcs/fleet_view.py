@@ -16,10 +16,8 @@ from dataclasses import dataclass, field
 
 from geometry.frames import GeoOrigin
 from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.heartbeat import LinkWatchdog, PeerFound, PeerLost
 from protocol.service import Microservice
-
-#: A vehicle silent this long (GCS clock) is lost; the protocol's link rule.
-LOST_AFTER_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -75,8 +73,6 @@ class VehicleView:
     """What the GCS knows of one vehicle; ``None`` until first reported."""
 
     system_id: int
-    last_heard_s: float
-    online: bool = True
     time_s: float | None = None
     north_m: float | None = None
     east_m: float | None = None
@@ -110,6 +106,9 @@ class FleetView(Microservice):
         self.origin = origin
         self.track_period_s = track_period_s
         self.vehicles: dict[int, VehicleView] = {}
+        # Link health is the protocol's watchdog (lost after 3 s of silence); the view
+        # only turns its peer events into vehicle events.
+        self._watchdog = LinkWatchdog()
 
     @property
     def sim_time_s(self) -> float:
@@ -118,22 +117,21 @@ class FleetView(Microservice):
         return max(times, default=0.0)
 
     def online(self) -> list[int]:
-        return sorted(sid for sid, v in self.vehicles.items() if v.online)
+        return sorted(sid for sid in self.vehicles if self._watchdog.is_alive(sid))
+
+    def last_heard_s(self) -> float | None:
+        """When (GCS clock) the last heartbeat of any vehicle came, or None."""
+        heard = [
+            p.last_heard_s for (sid, _), p in self._watchdog.peers.items() if sid in self.vehicles
+        ]
+        return max(heard, default=None)
 
     # -- handlers ---------------------------------------------------------------
     def handle_heartbeat(self, msg: MAVLinkMessage, now_s: float) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS or msg.get_srcComponent() != 1:
             return
-        sid = msg.get_srcSystem()
-        view = self.vehicles.get(sid)
-        if view is None:
-            self.vehicles[sid] = VehicleView(system_id=sid, last_heard_s=now_s)
-            self._emit(VehicleDiscovered(sid, now_s))
-            return
-        view.last_heard_s = now_s
-        if not view.online:
-            view.online = True
-            self._emit(VehicleFound(sid, now_s))
+        self._watchdog.handle_heartbeat(msg, now_s)
+        self._relay_link_events()
 
     def handle_global_position_int(self, msg: MAVLinkMessage, now_s: float) -> None:
         view = self._known(msg, now_s)
@@ -201,14 +199,23 @@ class FleetView(Microservice):
 
     # -- link health ------------------------------------------------------------
     def get_timer(self) -> float | None:
-        deadlines = [v.last_heard_s + LOST_AFTER_S for v in self.vehicles.values() if v.online]
-        return min(deadlines, default=None)
+        return self._watchdog.get_timer()
 
     def handle_timer(self, now_s: float) -> None:
-        for view in self.vehicles.values():
-            if view.online and now_s - view.last_heard_s >= LOST_AFTER_S:
-                view.online = False
-                self._emit(VehicleLost(view.system_id, now_s))
+        self._watchdog.handle_timer(now_s)
+        self._relay_link_events()
+
+    def _relay_link_events(self) -> None:
+        for event in self._watchdog.take_events():
+            sid = event.system_id
+            if isinstance(event, PeerFound):
+                if sid in self.vehicles:
+                    self._emit(VehicleFound(sid, event.now_s))
+                else:
+                    self.vehicles[sid] = VehicleView(system_id=sid)
+                    self._emit(VehicleDiscovered(sid, event.now_s))
+            elif isinstance(event, PeerLost):
+                self._emit(VehicleLost(sid, event.now_s))
 
     def _known(self, msg: MAVLinkMessage, now_s: float) -> VehicleView | None:
         """The view of the vehicle that sent ``msg``; telemetry before a heartbeat is ignored."""

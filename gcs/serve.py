@@ -81,10 +81,13 @@ async def serve(
                 if not station.fleet.vehicles and now - start > wait_s:
                     host, port = endpoint.local_address
                     raise NoFleet(f"no vehicle heard on {host}:{port} within {wait_s:g} s")
-                if station.fleet.vehicles and not station.fleet.online():
-                    silent_s = now - max(v.last_heard_s for v in station.fleet.vehicles.values())
-                    if silent_s > wait_s:
-                        raise NoFleet(f"every vehicle silent for {wait_s:g} s")
+                last_heard_s = station.fleet.last_heard_s()
+                if (
+                    last_heard_s is not None
+                    and not station.fleet.online()
+                    and now - last_heard_s > wait_s
+                ):
+                    raise NoFleet(f"every vehicle silent for {wait_s:g} s")
                 if status is not None and now >= next_status:
                     next_status = now + STATUS_PERIOD_S
                     print(station.status_line(), file=status, flush=True)
