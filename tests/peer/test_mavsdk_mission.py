@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -26,6 +25,7 @@ from protocol.links.udp import UdpEndpoint
 from protocol.mission_items import MissionItem
 from protocol.mission_server import MissionServer
 from protocol.node import Node
+from tests.fleet_process import free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.plugins.mission_raw.mission_raw import (  # noqa: E402
@@ -153,12 +153,6 @@ def test_mavsdk_upload_of_an_item_the_vehicle_cannot_fly_is_refused(vehicle: Veh
         assert vehicle.server.items == before  # the old mission stays
     finally:
         sdk.destroy()
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LOOPBACK, 0))
-        return int(s.getsockname()[1])
 
 
 def test_mavsdk_listening_udpin_is_fed_by_the_vehicles_output() -> None:
