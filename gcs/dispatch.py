@@ -89,6 +89,10 @@ class Dispatcher:
         """Distinct waypoints delivered to the vehicle so far."""
         return len(self._vehicle(system_id).sent)
 
+    def sent_points(self, system_id: int) -> list[WaypointLike]:
+        """The distinct waypoints delivered to the vehicle, in the order first delivered."""
+        return list(self._vehicle(system_id).sent.values())
+
     def failures(self, system_id: int) -> int:
         return self._vehicle(system_id).failures
 

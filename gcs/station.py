@@ -145,7 +145,6 @@ class GroundStation(Node):
         self.end_sim_time_s: float | None = None
         self._next_process_s: float | None = None
         self._roll_call_s: float | None = None
-        self._sent_ne: dict[int, list[tuple[float, float]]] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def get_timer(self) -> float | None:
@@ -255,10 +254,6 @@ class GroundStation(Node):
                 )
             )
         self.clients[sid].upload(items, now_s)
-        sent = self._sent_ne.setdefault(sid, [])
-        for w in waypoints:
-            if not sent or sent[-1] != (w.north_m, w.east_m):
-                sent.append((w.north_m, w.east_m))
         self._log(self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints)))
 
     def _check_end(self, t: float) -> None:
@@ -280,8 +275,8 @@ class GroundStation(Node):
         return self.strategy.targets()
 
     def waypoints_sent_ne(self, sid: int) -> list[tuple[float, float]]:
-        """Every distinct waypoint sent to vehicle ``sid``, in order."""
-        return list(self._sent_ne.get(sid, []))
+        """Every distinct waypoint vehicle ``sid`` accepted, in order (north_m, east_m)."""
+        return [(w.north_m, w.east_m) for w in self.dispatcher.sent_points(sid)]
 
     def status_line(self) -> str:
         """One line for the live display: mode, roles, targets, coverage, sim time."""

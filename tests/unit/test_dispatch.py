@@ -96,3 +96,18 @@ def test_a_lost_vehicles_plan_waits_until_it_is_reachable_again() -> None:
     assert d.take_uploads(0.0, reachable={1, 2, 3}) == []
     (upload,) = d.take_uploads(1.0, reachable={1, 2, 3, 4})
     assert upload.system_id == 4
+
+
+def test_sent_points_are_the_accepted_ones_once_each_in_order() -> None:
+    d = Dispatcher()
+    a, b, c = Point(1), Point(2), Point(3)
+    d.want(1, (a, b))
+    d.take_uploads(0.0, ALL)
+    d.upload_done(1, ok=True, now_s=0.0)
+    d.want(1, (b, c))
+    d.take_uploads(1.0, ALL)
+    d.upload_done(1, ok=False, now_s=1.0)  # refused: c not delivered yet
+    assert d.sent_points(1) == [a, b]
+    d.take_uploads(3.0, ALL)
+    d.upload_done(1, ok=True, now_s=3.0)
+    assert d.sent_points(1) == [a, b, c]
