@@ -85,9 +85,9 @@ class FleetHost:
         by_vehicle: dict[int, list[int]] = {}
         for event in reached:
             by_vehicle.setdefault(event.vehicle, []).append(event.index)
-        snapshot = self.fleet.snapshot()
-        for i, vehicle in enumerate(self.vehicles):
-            vehicle.after_step(snapshot.vehicle(i, None), by_vehicle.get(i, []))
+        states = self.fleet.snapshot().vehicles()
+        for i, (vehicle, state) in enumerate(zip(self.vehicles, states, strict=True)):
+            vehicle.after_step(state, by_vehicle.get(i, []))
         self._record_clearance()
 
     def advance_to(self, time_s: float) -> int:

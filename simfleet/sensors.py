@@ -58,10 +58,9 @@ def scan_fitness(
     best = np.zeros(north_m.shape)
     for tn, te, tr in zip(targets.north_m, targets.east_m, targets.radius_m, strict=True):
         distance = np.hypot(north_m - tn, east_m - te)
-        # Vehicles usually share one scan radius: one vectorised call per distinct radius.
-        for radius in np.unique(scan_radius_m):
-            mine = scan_radius_m == radius
-            best[mine] = np.maximum(best[mine], fitness(distance[mine], radius, tr))
+        # This runs every step, and most steps no scan circle touches a target.
+        if np.any(distance < scan_radius_m + tr):
+            np.maximum(best, fitness(distance, scan_radius_m, tr), out=best)
     return best
 
 

@@ -720,16 +720,32 @@ class FleetSnapshot:
 
     def vehicle(self, i: int, current_index: int | None) -> Telemetry:
         """One vehicle's row as a :class:`Telemetry`."""
+        return self._telemetry(self._table(slice(i, i + 1))[0], current_index)
 
-        def maybe(value: float) -> float | None:
-            return float(value) if np.isfinite(value) else None
+    def vehicles(self) -> list[Telemetry]:
+        """Every vehicle's row as a :class:`Telemetry` (``current_index`` None)."""
+        return [self._telemetry(row, None) for row in self._table(slice(None))]
 
-        n, e, d = (float(v) for v in self.position_ned_m[i])
-        u, v, w = (float(v) for v in self.body_velocity_mps[i])
-        p, q, r = (float(v) for v in self.body_rates_radps[i])
-        phi, theta, psi = (float(v) for v in self.attitude_rad[i])
-        vn, ve, vd = (float(v) for v in self.velocity_ned_mps[i])
-        port, stbd = self.proximity.port_range_m[i], self.proximity.starboard_range_m[i]
+    def _table(self, rows: slice) -> list[list[float]]:
+        # One conversion to Python floats for the whole table: per-element float() of
+        # numpy scalars cost more than the rest of a vehicle's step.
+        columns = (
+            self.position_ned_m[rows],
+            self.body_velocity_mps[rows],
+            self.body_rates_radps[rows],
+            self.attitude_rad[rows],
+            self.velocity_ned_mps[rows],
+            self.fitness[rows, None],
+            self.proximity.port_range_m[rows, None],
+            self.proximity.starboard_range_m[rows, None],
+            self.heading_offset_rad[rows, None],
+        )
+        table: list[list[float]] = np.hstack(columns).tolist()
+        return table
+
+    def _telemetry(self, row: list[float], current_index: int | None) -> Telemetry:
+        n, e, d, u, v, w, p, q, r, phi, theta, psi, vn, ve, vd, fit, port, stbd, offset = row
+        port_alert, stbd_alert = math.isfinite(port), math.isfinite(stbd)
         return Telemetry(
             time_s=self.time_s,
             north_m=n,
@@ -747,13 +763,13 @@ class FleetSnapshot:
             velocity_north_mps=vn,
             velocity_east_mps=ve,
             velocity_down_mps=vd,
-            fitness=float(self.fitness[i]),
+            fitness=fit,
             proximity=ProximityTelemetry(
-                port_alert=bool(np.isfinite(port)),
-                starboard_alert=bool(np.isfinite(stbd)),
-                port_range_m=maybe(port),
-                starboard_range_m=maybe(stbd),
-                heading_offset_rad=float(self.heading_offset_rad[i]),
+                port_alert=port_alert,
+                starboard_alert=stbd_alert,
+                port_range_m=port if port_alert else None,
+                starboard_range_m=stbd if stbd_alert else None,
+                heading_offset_rad=offset,
             ),
             current_index=current_index,
         )

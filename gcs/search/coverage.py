@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -32,37 +33,66 @@ class CellRaster:
         self._north_lo_m, self._east_lo_m = area.north_m[0], area.east_m[0]
         self._cell_north_m = (area.north_m[1] - area.north_m[0]) / n_north
         self._cell_east_m = (area.east_m[1] - area.east_m[0]) / n_east
-        self._north_m = self._north_lo_m + (np.arange(n_north) + 0.5) * self._cell_north_m
-        self._east_m = self._east_lo_m + (np.arange(n_east) + 0.5) * self._cell_east_m
+        self._north_m = self._centres_m(self._north_lo_m, self._cell_north_m, n_north)
+        self._east_m = self._centres_m(self._east_lo_m, self._cell_east_m, n_east)
         self.counts: NDArray[np.int64] = np.zeros((n_north, n_east), dtype=np.int64)
 
     def add_disk(self, north_m: float, east_m: float, radius_m: float, delta: int = 1) -> None:
         """Add `delta` to every cell whose centre is within `radius_m` (inclusive) of a point."""
-        # Only the window of cells that can intersect the disk is touched: the call runs
-        # at the 5 Hz reading rate of every vehicle.
-        rows = self._window(
-            north_m, radius_m, self._north_lo_m, self._cell_north_m, self.counts.shape[0]
+        _add_disk(
+            self.counts,
+            self._north_m,
+            self._east_m,
+            north_m,
+            east_m,
+            radius_m,
+            self._north_lo_m,
+            self._east_lo_m,
+            self._cell_north_m,
+            self._cell_east_m,
+            delta,
         )
-        cols = self._window(
-            east_m, radius_m, self._east_lo_m, self._cell_east_m, self.counts.shape[1]
-        )
-        if rows.start >= rows.stop or cols.start >= cols.stop:
-            return
-        dn = self._north_m[rows, None] - north_m
-        de = self._east_m[None, cols] - east_m
-        self.counts[rows, cols] += delta * (dn * dn + de * de <= radius_m * radius_m)
 
     @staticmethod
-    def _window(
-        value_m: float, radius_m: float, low_m: float, cell_m: float, n_cells: int
-    ) -> slice:
-        first = max(math.floor((value_m - radius_m - low_m) / cell_m), 0)
-        last = min(math.ceil((value_m + radius_m - low_m) / cell_m) + 1, n_cells)
-        return slice(first, max(first, last))
+    def _centres_m(low_m: float, cell_m: float, n_cells: int) -> NDArray[np.float64]:
+        return low_m + (np.arange(n_cells, dtype=np.float64) + 0.5) * cell_m
 
     def marked(self) -> NDArray[np.bool_]:
         """Cells with a positive count, same shape as the raster."""
         return np.asarray(self.counts > 0)
+
+
+@numba.njit(cache=True)
+def _add_disk(
+    counts: NDArray[np.int64],
+    cell_north_m: NDArray[np.float64],
+    cell_east_m: NDArray[np.float64],
+    north_m: float,
+    east_m: float,
+    radius_m: float,
+    north_lo_m: float,
+    east_lo_m: float,
+    cell_size_north_m: float,
+    cell_size_east_m: float,
+    delta: int,
+) -> None:
+    # Compiled, and only over the window of cells that can intersect the disk: it runs
+    # at the 5 Hz reading rate of every vehicle, twice per reading.
+    first_row = max(math.floor((north_m - radius_m - north_lo_m) / cell_size_north_m), 0)
+    last_row = min(
+        math.ceil((north_m + radius_m - north_lo_m) / cell_size_north_m) + 1, counts.shape[0]
+    )
+    first_col = max(math.floor((east_m - radius_m - east_lo_m) / cell_size_east_m), 0)
+    last_col = min(
+        math.ceil((east_m + radius_m - east_lo_m) / cell_size_east_m) + 1, counts.shape[1]
+    )
+    r2 = radius_m * radius_m
+    for i in range(first_row, last_row):
+        dn = cell_north_m[i] - north_m
+        for j in range(first_col, last_col):
+            de = cell_east_m[j] - east_m
+            if dn * dn + de * de <= r2:
+                counts[i, j] += delta
 
 
 class Coverage:

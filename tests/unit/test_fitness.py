@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from geometry.circles import fitness
+from geometry.circles import fitness, overlap_area_m2
 from simfleet.sensors import scan_fitness
 from simfleet.world import Targets
 
@@ -70,3 +70,18 @@ def test_scan_fitness_with_per_vehicle_scan_radius() -> None:
     targets = Targets(np.array([0.0]), np.array([0.0]), np.array([R]))
     got = scan_fitness(np.zeros(2), np.zeros(2), targets, np.array([R, 125.0]))
     np.testing.assert_allclose(got, [1.0, 0.25], atol=1e-12)
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(0, 900), st.floats(1, 400), st.floats(1, 400)), min_size=1, max_size=8
+    )
+)
+def test_array_radii_give_what_each_pair_gives_alone(
+    cases: list[tuple[float, float, float]],
+) -> None:
+    d, ra, rb = (np.array(column) for column in zip(*cases, strict=True))
+    together = overlap_area_m2(d, ra, rb)
+    alone = [float(overlap_area_m2(di, rai, rbi)) for di, rai, rbi in cases]
+    np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-9)
+    assert np.all(together <= np.pi * np.minimum(ra, rb) ** 2 * (1 + 1e-12))
