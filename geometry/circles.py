@@ -1,9 +1,36 @@
-"""Circle-circle overlap, the law behind the primary sensor's fitness (paper Eqn 3)."""
+"""Circle-circle overlap, the law behind the primary sensor's fitness (paper Eqn 3).
+
+The law is written once, for one pair of circles (:func:`_overlap_one_m2`);
+the array functions here are its compiled ufunc (:mod:`geometry.compiled`),
+which the vehicles' sensor calls every step and the ground station's
+estimator calls on every batch of readings.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from geometry.compiled import ufunc
+
+
+def _overlap_one_m2(distance_m: float, radius_a_m: float, radius_b_m: float) -> float:
+    d, ra, rb = abs(distance_m), radius_a_m, radius_b_m
+    small, large = min(ra, rb), max(ra, rb)
+    if d <= large - small:
+        return math.pi * small * small
+    if d >= ra + rb:
+        return 0.0
+    # Clipping guards acos against rounding just outside [-1, 1].
+    ca = min(max((d * d + ra * ra - rb * rb) / (2.0 * d * ra), -1.0), 1.0)
+    cb = min(max((d * d + rb * rb - ra * ra) / (2.0 * d * rb), -1.0), 1.0)
+    k = (-d + ra + rb) * (d + ra - rb) * (d - ra + rb) * (d + ra + rb)
+    return ra * ra * math.acos(ca) + rb * rb * math.acos(cb) - 0.5 * math.sqrt(max(k, 0.0))
+
+
+_overlap_ufunc = ufunc("float64(float64, float64, float64)", _overlap_one_m2)
 
 
 def overlap_area_m2(
@@ -14,7 +41,7 @@ def overlap_area_m2(
     Parameters
     ----------
     distance_m : array_like
-        Distance between the centres, metres; any shape, non-negative.
+        Distance between the centres, metres; any shape (its sign is ignored).
     radius_a_m, radius_b_m : array_like
         Radii of the two circles, metres, positive; broadcast against `distance_m`.
 
@@ -23,32 +50,11 @@ def overlap_area_m2(
     ndarray
         Overlap area in square metres, of the broadcast shape.
     """
-    d, ra, rb = np.broadcast_arrays(
-        np.abs(np.asarray(distance_m, dtype=np.float64)),
-        np.asarray(radius_a_m, dtype=np.float64),
-        np.asarray(radius_b_m, dtype=np.float64),
-    )
-    small, large = np.minimum(ra, rb), np.maximum(ra, rb)
-    area = np.zeros(d.shape)
-    inside = d <= large - small
-    area[inside] = np.pi * small[inside] ** 2
-    lens = (~inside) & (d < ra + rb)
-    if np.any(lens):
-        dl, ral, rbl = d[lens], ra[lens], rb[lens]
-        # Clipping guards arccos against rounding just outside [-1, 1].
-        ca = np.clip((dl * dl + ral * ral - rbl * rbl) / (2.0 * dl * ral), -1.0, 1.0)
-        cb = np.clip((dl * dl + rbl * rbl - ral * ral) / (2.0 * dl * rbl), -1.0, 1.0)
-        k = (-dl + ral + rbl) * (dl + ral - rbl) * (dl - ral + rbl) * (dl + ral + rbl)
-        area[lens] = (
-            ral * ral * np.arccos(ca)
-            + rbl * rbl * np.arccos(cb)
-            - 0.5 * np.sqrt(np.maximum(k, 0.0))
-        )
-    return area
+    return np.asarray(_overlap_ufunc(distance_m, radius_a_m, radius_b_m), dtype=np.float64)
 
 
 def fitness(
-    distance_m: ArrayLike, scan_radius_m: ArrayLike, target_radius_m: float
+    distance_m: ArrayLike, scan_radius_m: ArrayLike, target_radius_m: ArrayLike
 ) -> NDArray[np.float64]:
     """Primary-sensor fitness: overlap area over target area, in [0, 1] (paper Eqn 3).
 
@@ -56,10 +62,8 @@ def fitness(
     ----------
     distance_m : array_like
         Distance from the scan-circle centre (under the vehicle) to the target centre, metres.
-    scan_radius_m : array_like
-        Radius of the scan circle, metres; broadcast against `distance_m`.
-    target_radius_m : float
-        Radius of the target circle, metres.
+    scan_radius_m, target_radius_m : array_like
+        Radii of the scan circle and of the target circle, metres; all three broadcast.
     """
-    target_area = np.pi * float(target_radius_m) ** 2
-    return overlap_area_m2(distance_m, scan_radius_m, target_radius_m) / target_area
+    target_area_m2 = np.pi * np.square(np.asarray(target_radius_m, dtype=np.float64))
+    return np.asarray(overlap_area_m2(distance_m, scan_radius_m, target_radius_m) / target_area_m2)

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from simfleet.jit import kernel, ufunc
+from geometry.compiled import kernel, ufunc
 from simfleet.sensors import ProximityReading
 
 AVOIDANCE_OFFSET_RAD = math.pi / 2.0

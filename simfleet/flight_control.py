@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from simfleet.jit import kernel
+from geometry.compiled import kernel
 
 # Sign of each control's effect on its loop's error, from the Puma's B matrix:
 # +theta0 climbs (Z_theta0 < 0), +theta1s decelerates (X, M_theta1s), +theta1c

@@ -9,7 +9,7 @@ element per vehicle; angles are radians, north = 0, clockwise positive.
 Each law is written once as a scalar function (``_los``, ``_orbit``,
 ``_smooth``); the fleet step (:mod:`simfleet.sim`) calls their compiled
 kernels per vehicle and the array functions here are ufuncs of the same
-definitions (:mod:`simfleet.jit`).
+definitions (:mod:`geometry.compiled`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from simfleet.jit import kernel, ufunc, wrap_pi
+from geometry.compiled import kernel, ufunc
+from simfleet.jit import wrap_pi
 
 _F64_4 = "float64(float64, float64, float64, float64)"
 _F64_5 = "float64(float64, float64, float64, float64, float64)"

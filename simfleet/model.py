@@ -28,7 +28,7 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-from simfleet.jit import kernel
+from geometry.compiled import kernel
 from simfleet.puma_data import HelisimData, HelisimTable
 
 #: The paper's trim: 81.8 kt (42.08 m/s) straight and level.

@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometry.circles import fitness
-from simfleet.jit import kernel, wrap_pi
+from geometry.compiled import kernel
+from simfleet.jit import wrap_pi
 from simfleet.world import Obstacles, Targets
 
 #: Half-width of each sector, rad. 60 deg either side of the nose: wide enough
@@ -55,13 +56,14 @@ def scan_fitness(
     ndarray, shape (n,)
         Fitness in [0, 1]; 0 where no target overlaps.
     """
-    best = np.zeros(north_m.shape)
-    for tn, te, tr in zip(targets.north_m, targets.east_m, targets.radius_m, strict=True):
-        distance = np.hypot(north_m - tn, east_m - te)
-        # This runs every step, and most steps no scan circle touches a target.
-        if np.any(distance < scan_radius_m + tr):
-            np.maximum(best, fitness(distance, scan_radius_m, tr), out=best)
-    return best
+    if not targets.radius_m.size:
+        return np.zeros(north_m.shape)
+    # One compiled call for every (vehicle, target) pair: it runs every step.
+    distance_m = np.hypot(
+        north_m[:, None] - targets.north_m[None, :], east_m[:, None] - targets.east_m[None, :]
+    )
+    per_target = fitness(distance_m, scan_radius_m[:, None], targets.radius_m[None, :])
+    return np.asarray(per_target.max(axis=1))
 
 
 @dataclass(frozen=True)

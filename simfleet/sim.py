@@ -10,7 +10,7 @@ only by :meth:`Fleet.step`.
 
 The core is :func:`fly`: one step, every controller period of it (control
 update then physics) for every vehicle in one compiled loop calling the
-scalar laws of the other modules (:mod:`simfleet.jit`), so a step costs the
+scalar laws of the other modules (:mod:`geometry.compiled`), so a step costs the
 Python around one kernel call whatever the controller rate.
 :func:`control_update` and :func:`advance` are one controller period's two
 halves (the same kernel), for tests against continuous-time integrations.
@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometry.angles import wrap_pi as wrap_pi_array
+from geometry.compiled import kernel
 from simfleet.avoidance import AVOIDANCE_OFFSET_RAD, avoidance_kernel
 from simfleet.flight_control import (
     DEFAULT_GAINS,
@@ -48,7 +49,7 @@ from simfleet.guidance import (
     smooth_kernel,
     within_acceptance,
 )
-from simfleet.jit import kernel, wrap_pi
+from simfleet.jit import wrap_pi
 from simfleet.model import (
     DiscreteModel,
     S,
