@@ -11,7 +11,11 @@ for the same simulated time:
   timers and its streams at the rates the GCS asks for, ``LEAN_STREAMS_HZ``,
   every message encoded and dropped);
 - the vehicles alone, headless (``Fleet.step``, the same swarm given the
-  waypoints the GCS sent them in the whole-system run, in order).
+  waypoints the GCS sent them in the whole-system run, in order);
+- the MAVLink codec alone: every datagram the whole-system run put on the
+  link (recorded by a tap on the network during an extra run), decoded by a
+  ``Codec`` and each of its messages encoded again. With the vehicles' physics
+  this is the part of a run no Python shell around them can remove.
 
 Real-time factor = simulated seconds / wall seconds, and also per CPU second of
 this process (``time.process_time``), which a busy shared machine disturbs
@@ -31,7 +35,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from gcs.launcher import fly_lockstep
 from gcs.station import LEAN_STREAMS_HZ
-from protocol.mission_file import load_mission
+from protocol.codec import Codec
+from protocol.links.lockstep import LockstepNetwork
+from protocol.mission_file import Mission, load_mission
 from simfleet.fleet_host import FleetHost
 from simfleet.guidance import Waypoint
 from simfleet.scenario import area_centre, make_fleet, start_pose
@@ -46,6 +52,23 @@ def _timed(fn):  # type: ignore[no-untyped-def]
     return result, time.perf_counter() - wall, time.process_time() - cpu
 
 
+def _datagrams_of(mission: Mission, seed: int) -> list[bytes]:
+    """Every datagram one whole-system run transmits, in order (a tap on the network)."""
+    carried: list[bytes] = []
+    transmit = LockstepNetwork._transmit
+
+    def tap(self: LockstepNetwork, src: object, dst: object, data: bytes) -> None:
+        carried.append(data)
+        transmit(self, src, dst, data)  # type: ignore[arg-type]
+
+    LockstepNetwork._transmit = tap  # type: ignore[method-assign]
+    try:
+        fly_lockstep(mission, seed=seed)
+    finally:
+        LockstepNetwork._transmit = transmit  # type: ignore[method-assign]
+    return carried
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--mission", default=str(ROOT / "missions" / "paper.yaml"))
@@ -53,7 +76,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     mission = load_mission(args.mission)
-    fly_lockstep(mission, seed=args.seed)  # warm-up: numba cache, imports
+    datagrams = _datagrams_of(mission, args.seed)  # also the warm-up: numba cache, imports
 
     best: dict[str, tuple[float, float]] = {}
 
@@ -105,6 +128,15 @@ def main() -> None:
 
         _, wall, cpu = _timed(fly)
         keep("vehicles alone, headless (Fleet.step)", fleet.time_s, wall, cpu)
+
+        def codec_only(datagrams: list[bytes] = datagrams) -> None:
+            receiver, sender = Codec(255, 190), Codec(1, 1)
+            for data in datagrams:
+                for msg in receiver.decode_datagram(data):
+                    sender.encode(msg)
+
+        _, wall, cpu = _timed(codec_only)
+        keep(f"MAVLink codec alone ({len(datagrams)} datagrams)", sim_s, wall, cpu)
 
     print(f"{mission.name}, seed {args.seed}: {sim_s:.0f} s simulated, best of {args.repeat}")
     print(f"{'what':48s} {'x real time (wall)':>19s} {'per CPU s':>10s}")

@@ -63,8 +63,10 @@ LEAN_STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
     mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: 0.0,
     # The vehicles also send PROXIMITY_STATE at once on every change of alert
-    # (while its rate is above 0), which is all the station logs from it.
-    mavlink.MAVLINK_MSG_ID_PROXIMITY_STATE: 1.0,
+    # (while its rate is above 0), and MISSION_CURRENT on every change of item:
+    # that is all the station uses of them.
+    mavlink.MAVLINK_MSG_ID_PROXIMITY_STATE: 0.2,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 0.2,
 }
 
 
