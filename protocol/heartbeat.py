@@ -148,8 +148,12 @@ class LinkWatchdog(Microservice):
             self._emit(PeerFound(key[0], key[1], msg.type, msg.autopilot, now_s))
 
     def get_timer(self) -> float | None:
-        deadlines = [p.last_heard_s + self.timeout_s for p in self.peers.values() if p.alive]
-        return min(deadlines) if deadlines else None
+        # Asked after every datagram a GCS receives: one pass, no list.
+        oldest: float | None = None
+        for peer in self.peers.values():
+            if peer.alive and (oldest is None or peer.last_heard_s < oldest):
+                oldest = peer.last_heard_s
+        return None if oldest is None else oldest + self.timeout_s
 
     def handle_timer(self, now_s: float) -> None:
         for peer in self.peers.values():

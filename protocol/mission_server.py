@@ -247,15 +247,11 @@ class MissionServer(Microservice):
 
     # -- timer ----------------------------------------------------------------------
     def get_timer(self) -> float | None:
-        deadlines = [
-            t
-            for t in (
-                self._upload.deadline_s if self._upload is not None else None,
-                self._next_current_s,
-            )
-            if t is not None
-        ]
-        return min(deadlines) if deadlines else None
+        current_s = self._next_current_s
+        if self._upload is None:
+            return current_s
+        upload_s = self._upload.deadline_s
+        return upload_s if current_s is None else min(upload_s, current_s)
 
     def handle_timer(self, now_s: float) -> None:
         if self._next_current_s is not None and now_s >= self._next_current_s:
