@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from gcs.search.chromosome import ChromosomeGrid
+from geometry.compiled import kernel
 from protocol.mission_file import Area
 
 
@@ -62,7 +62,7 @@ class CellRaster:
         return np.asarray(self.counts > 0)
 
 
-@numba.njit(cache=True)
+@kernel
 def _add_disk(
     counts: NDArray[np.int64],
     cell_north_m: NDArray[np.float64],
