@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from geometry.angles import wrap_pi_one
 from geometry.compiled import kernel, ufunc
-from simfleet.jit import wrap_pi
 
 _F64_4 = "float64(float64, float64, float64, float64)"
 _F64_5 = "float64(float64, float64, float64, float64, float64)"
@@ -100,7 +100,7 @@ def _reachable_los(
     d_north, d_east = target_north_m - north_m, target_east_m - east_m
     if d_north * d_north + d_east * d_east >= 4.0 * turn_radius_m * turn_radius_m:
         return los  # farther than the circle's diameter: outside it whatever the side
-    side = 1.0 if wrap_pi(los - psi_rad) >= 0.0 else -1.0
+    side = 1.0 if wrap_pi_one(los - psi_rad) >= 0.0 else -1.0
     centre_bearing = psi_rad + side * 0.5 * math.pi
     to_north = d_north - turn_radius_m * math.cos(centre_bearing)
     to_east = d_east - turn_radius_m * math.sin(centre_bearing)
@@ -165,7 +165,7 @@ def _orbit(
     d_east = east_m - centre_east_m
     bearing_from_centre = math.atan2(d_east, d_north)
     distance = math.hypot(d_north, d_east)
-    return wrap_pi(
+    return wrap_pi_one(
         bearing_from_centre + 0.5 * math.pi + math.atan(2.0 * (distance - radius_m) / radius_m)
     )
 
@@ -223,7 +223,7 @@ def smooth_heading(
 
 
 def _smooth(filtered_rad: float, command_rad: float, gain: float, max_step_rad: float) -> float:
-    step = gain * wrap_pi(command_rad - filtered_rad)
+    step = gain * wrap_pi_one(command_rad - filtered_rad)
     return filtered_rad + min(max(step, -max_step_rad), max_step_rad)
 
 

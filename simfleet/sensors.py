@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from geometry.angles import wrap_pi_one
 from geometry.circles import fitness
 from geometry.compiled import kernel
-from simfleet.jit import wrap_pi
 from simfleet.world import Obstacles, Targets
 
 #: Half-width of each sector, rad. 60 deg either side of the nose: wide enough
@@ -126,10 +126,10 @@ def _sector_range_m(
         return 0.0  # inside the circle every direction is at range 0
     if low_rad <= relative_bearing_rad <= high_rad:
         return distance_m - radius_m
-    nearer_low = abs(wrap_pi(relative_bearing_rad - low_rad)) < abs(
-        wrap_pi(relative_bearing_rad - high_rad)
+    nearer_low = abs(wrap_pi_one(relative_bearing_rad - low_rad)) < abs(
+        wrap_pi_one(relative_bearing_rad - high_rad)
     )
-    alpha = wrap_pi(relative_bearing_rad - (low_rad if nearer_low else high_rad))
+    alpha = wrap_pi_one(relative_bearing_rad - (low_rad if nearer_low else high_rad))
     miss = distance_m * math.sin(alpha)
     chord_sq = radius_m * radius_m - miss * miss
     along = distance_m * math.cos(alpha)
@@ -162,7 +162,7 @@ def _proximity_one(
         if distance_sq > reach * reach:
             continue
         distance = math.sqrt(distance_sq)
-        bearing = wrap_pi(math.atan2(d_east, d_north) - psi_rad)
+        bearing = wrap_pi_one(math.atan2(d_east, d_north) - psi_rad)
         port = min(
             port, _sector_range_kernel(bearing, distance, radius_m[j], -SECTOR_HALF_ANGLE_RAD, 0.0)
         )

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from geometry.angles import wrap_pi as wrap_pi_array
+from geometry.angles import wrap_pi, wrap_pi_one
 from geometry.compiled import kernel
 from simfleet.avoidance import AVOIDANCE_OFFSET_RAD, avoidance_kernel
 from simfleet.flight_control import (
@@ -49,7 +49,6 @@ from simfleet.guidance import (
     smooth_kernel,
     within_acceptance,
 )
-from simfleet.jit import wrap_pi
 from simfleet.model import (
     DiscreteModel,
     S,
@@ -462,7 +461,7 @@ def _fly_rows(
             filtered = heading_command_rad[i]
             max_step = filter_max_step_rad[i]
             if side != 0.0 and alert:
-                if side != was and side * wrap_pi(filtered - psi) < 0.0:
+                if side != was and side * wrap_pi_one(filtered - psi) < 0.0:
                     filtered = psi
                 command = psi + offset
                 max_step = filter_avoidance_max_step_rad[i]
@@ -487,7 +486,7 @@ def _fly_rows(
             error[0] = target_altitude_m[i] + position_ned_m[i, 2]
             error[1] = -x[i, _U]
             error[2] = -x[i, _V]
-            error[3] = wrap_pi(heading - psi)
+            error[3] = wrap_pi_one(heading - psi)
             # Rates for the derivative terms, as the IMU and air data would give them:
             # rows u, v and psi of x_dot = A x + B c with the controls held so far.
             rate[0] = -velocity_ned_mps[i, 2]
@@ -969,7 +968,7 @@ class Fleet:
         x = st.x
         body = x[:, S.U : S.W + 1] + np.array([model.trim_u_mps, 0.0, model.trim_w_mps])
         attitude = x[:, S.PHI : S.PSI + 1] + model.trim_attitude_rad
-        attitude[:, 2] = wrap_pi_array(attitude[:, 2])
+        attitude[:, 2] = wrap_pi(attitude[:, 2])
         return FleetSnapshot(
             time_s=st.time_s,
             position_ned_m=st.position_ned_m,
