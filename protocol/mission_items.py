@@ -192,33 +192,17 @@ class MissionItem:
         for global frames they are converted to degE7 and the frame to its
         ``_INT`` twin, so the stored item is what ``MISSION_ITEM_INT`` says.
         """
+        frame, x, y = msg.frame, msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
-            frame = int(msg.frame)
+            frame = int(frame)
             if frame in GLOBAL_FRAMES_INT:
-                x = _deg_to_e7(msg.x)
-                y = _deg_to_e7(msg.y)
+                x, y = _deg_to_e7(x), _deg_to_e7(y)
                 frame = GLOBAL_FRAMES_INT[frame]
             else:
-                x = _float_to_int(msg.x)
-                y = _float_to_int(msg.y)
-            return cls(
-                seq=msg.seq,
-                frame=frame,
-                command=msg.command,
-                current=msg.current,
-                autocontinue=msg.autocontinue,
-                param1=msg.param1,
-                param2=msg.param2,
-                param3=msg.param3,
-                param4=msg.param4,
-                x=x,
-                y=y,
-                z=msg.z,
-                mission_type=getattr(msg, "mission_type", 0),
-            )
+                x, y = _float_to_int(x), _float_to_int(y)
         return cls(
             seq=msg.seq,
-            frame=msg.frame,
+            frame=frame,
             command=msg.command,
             current=msg.current,
             autocontinue=msg.autocontinue,
@@ -226,8 +210,8 @@ class MissionItem:
             param2=msg.param2,
             param3=msg.param3,
             param4=msg.param4,
-            x=msg.x,
-            y=msg.y,
+            x=x,
+            y=y,
             z=msg.z,
             mission_type=getattr(msg, "mission_type", 0),
         )

@@ -272,9 +272,7 @@ class MissionServer(Microservice):
         if not self._for_me(msg):
             return
         peer = _peer(msg)
-        mission_type = _mission_type(msg)
-        if mission_type != MISSION:
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if self._refused_type(msg, peer, (MISSION,)):
             return
         count = int(msg.count)
         up = self._upload
@@ -366,9 +364,7 @@ class MissionServer(Microservice):
         if not self._for_me(msg):
             return
         peer = _peer(msg)
-        mission_type = _mission_type(msg)
-        if mission_type != MISSION:
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if self._refused_type(msg, peer, (MISSION,)):
             return
         if not self._idle_for(peer):
             self._ack(peer, mavlink.MAV_MISSION_DENIED)
@@ -390,9 +386,7 @@ class MissionServer(Microservice):
 
     def _send_item(self, msg: MAVLinkMessage) -> None:
         peer = _peer(msg)
-        mission_type = _mission_type(msg)
-        if mission_type != MISSION:
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if self._refused_type(msg, peer, (MISSION,)):
             return
         if self._upload is not None:
             self._ack(peer, mavlink.MAV_MISSION_DENIED)
@@ -412,10 +406,9 @@ class MissionServer(Microservice):
         if not self._for_me(msg):
             return
         peer = _peer(msg)
-        mission_type = _mission_type(msg)
-        if mission_type not in (MISSION, mavlink.MAV_MISSION_TYPE_ALL):
-            self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        if self._refused_type(msg, peer, (MISSION, mavlink.MAV_MISSION_TYPE_ALL)):
             return
+        mission_type = _mission_type(msg)
         if not self._idle_for(peer):
             self._ack(peer, mavlink.MAV_MISSION_DENIED, mission_type)
             return
@@ -441,6 +434,14 @@ class MissionServer(Microservice):
         return getattr(msg, "target_system", 0) in (0, self.system_id) and getattr(
             msg, "target_component", 0
         ) in (0, self.component_id)
+
+    def _refused_type(self, msg: MAVLinkMessage, peer: Peer, stored: tuple[int, ...]) -> bool:
+        """Answer UNSUPPORTED to a mission type not in ``stored``; True if it did."""
+        mission_type = _mission_type(msg)
+        if mission_type in stored:
+            return False
+        self._ack(peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+        return True
 
     def _idle_for(self, peer: Peer) -> bool:
         """True if ``peer`` may start a download or clear; ends its own upload if any."""
