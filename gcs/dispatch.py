@@ -113,6 +113,18 @@ class Dispatcher:
         vehicle.passed[id(point)] = point
         return point
 
+    def vehicle_rebooted(self, system_id: int) -> None:
+        """The vehicle restarted and may hold no mission: send it the newest plan again.
+
+        Item numbers it reports from now on index no mission until the next upload is
+        acknowledged.
+        """
+        vehicle = self._vehicle(system_id)
+        newest = self.newest(system_id)
+        vehicle.mission = ()
+        if vehicle.in_flight is None:
+            vehicle.waiting = newest
+
     # -- the mission client's side ----------------------------------------------
     def take_uploads(self, now_s: float, reachable: Container[int]) -> list[Upload]:
         """Plans to send now to the ``reachable`` vehicles: at most one in flight each.

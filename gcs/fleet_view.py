@@ -7,6 +7,13 @@ Vehicle positions come from ``GLOBAL_POSITION_INT`` and sensor readings from
 the dialect's ``PRIMARY_SENSOR``, both converted to the mission's local NED
 frame through the mission origin the GCS was given; mission time is the
 vehicles' own clock (``time_boot_ms``), so a sped-up fleet ends sooner.
+
+Each vehicle's clock is the newest ``time_boot_ms`` of any message it sent (position,
+sensor, proximity, attitude, system time), so nothing the station decides on a reading
+is stamped before that reading. A clock that runs backwards by more than
+:data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
+on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
+time never freezes or runs back.
 """
 
 from __future__ import annotations
@@ -18,6 +25,10 @@ from geometry.frames import GeoOrigin
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.heartbeat import LinkWatchdog, PeerFound, PeerLost
 from protocol.service import Microservice
+
+#: A vehicle timestamp this much older than the newest one seen from the same vehicle
+#: means it rebooted, seconds; smaller steps back are datagrams reordered on the way.
+REBOOT_STEP_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -36,6 +47,26 @@ class VehicleLost:
 class VehicleFound:
     system_id: int
     now_s: float
+
+
+@dataclass(frozen=True)
+class VehicleRebooted:
+    """A vehicle's clock ran backwards: it restarted (and may have lost its mission).
+
+    Parameters
+    ----------
+    system_id : int
+        The vehicle.
+    now_s : float
+        GCS clock when noticed, seconds.
+    last_time_boot_s, time_boot_s : float
+        The vehicle's newest timestamp before, and the one that ran back, seconds.
+    """
+
+    system_id: int
+    now_s: float
+    last_time_boot_s: float
+    time_boot_s: float
 
 
 @dataclass(frozen=True)
@@ -70,10 +101,17 @@ class ProximityChanged:
 
 @dataclass
 class VehicleView:
-    """What the GCS knows of one vehicle; ``None`` until first reported."""
+    """What the GCS knows of one vehicle; ``None`` until first reported.
+
+    ``time_s`` is the vehicle's newest timestamp in mission time; ``time_boot_s`` the
+    newest raw one (seconds since its last boot) and ``clock_offset_s`` what turns one into
+    the other (non-zero after a reboot).
+    """
 
     system_id: int
     time_s: float | None = None
+    time_boot_s: float | None = None
+    clock_offset_s: float = 0.0
     north_m: float | None = None
     east_m: float | None = None
     alt_m: float | None = None
@@ -137,11 +175,10 @@ class FleetView(Microservice):
         view = self._known(msg, now_s)
         if view is None:
             return
-        time_s = msg.time_boot_ms / 1000.0
+        time_s = self._clock(view, msg.time_boot_ms, now_s)
         north_m, east_m = self.origin.from_degE7(msg.lat, msg.lon)
         if view.north_m is not None and view.east_m is not None:
             view.distance_flown_m += math.hypot(north_m - view.north_m, east_m - view.east_m)
-        view.time_s = max(time_s, view.time_s or 0.0)
         view.north_m, view.east_m = north_m, east_m
         view.alt_m = msg.relative_alt / 1000.0
         view.ground_speed_mps = math.hypot(msg.vx, msg.vy) / 100.0
@@ -152,14 +189,17 @@ class FleetView(Microservice):
 
     def handle_primary_sensor(self, msg: MAVLinkMessage, now_s: float) -> None:
         view = self._known(msg, now_s)
-        if view is None or not 0.0 <= msg.fitness <= 1.0:
+        if view is None:
+            return
+        time_s = self._clock(view, msg.time_boot_ms, now_s)
+        if not 0.0 <= msg.fitness <= 1.0:
             return
         north_m, east_m = self.origin.from_degE7(msg.lat, msg.lon)
         view.fitness = msg.fitness
         self._emit(
             SensorReading(
                 system_id=view.system_id,
-                time_s=msg.time_boot_ms / 1000.0,
+                time_s=time_s,
                 north_m=north_m,
                 east_m=east_m,
                 fitness=float(msg.fitness),
@@ -171,6 +211,7 @@ class FleetView(Microservice):
         view = self._known(msg, now_s)
         if view is None:
             return
+        time_s = self._clock(view, msg.time_boot_ms, now_s)
         port, starboard = bool(msg.port_alert), bool(msg.starboard_alert)
         changed = (port, starboard) != (view.port_alert, view.starboard_alert)
         view.port_alert, view.starboard_alert = port, starboard
@@ -179,12 +220,21 @@ class FleetView(Microservice):
             self._emit(
                 ProximityChanged(
                     view.system_id,
-                    msg.time_boot_ms / 1000.0,
+                    time_s,
                     port,
                     starboard,
                     view.heading_offset_deg,
                 )
             )
+
+    def handle_attitude(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self._clock_only(msg, now_s)
+
+    def handle_local_position_ned(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self._clock_only(msg, now_s)
+
+    def handle_system_time(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self._clock_only(msg, now_s)
 
     def handle_mission_current(self, msg: MAVLinkMessage, now_s: float) -> None:
         view = self._known(msg, now_s)
@@ -196,6 +246,28 @@ class FleetView(Microservice):
         view = self._known(msg, now_s)
         if view is not None:
             self._emit(WaypointReached(view.system_id, msg.seq, view.time_s or 0.0))
+
+    # -- the vehicles' clocks ---------------------------------------------------
+    def _clock_only(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is not None:
+            self._clock(view, msg.time_boot_ms, now_s)
+
+    def _clock(self, view: VehicleView, time_boot_ms: int, now_s: float) -> float:
+        """Mission time of a vehicle timestamp; advances the vehicle's clock, notes a reboot."""
+        time_boot_s = time_boot_ms / 1000.0
+        last_s = view.time_boot_s
+        if last_s is not None and time_boot_s < last_s - REBOOT_STEP_S:
+            # Restarted: its clock resumes from the fleet's mission time, so no decision
+            # is stamped before one already taken.
+            view.clock_offset_s = self.sim_time_s - time_boot_s
+            self._emit(VehicleRebooted(view.system_id, now_s, last_s, time_boot_s))
+            view.time_boot_s = time_boot_s
+        elif last_s is None or time_boot_s > last_s:
+            view.time_boot_s = time_boot_s
+        time_s = time_boot_s + view.clock_offset_s
+        view.time_s = max(time_s, view.time_s or 0.0)
+        return time_s
 
     # -- link health ------------------------------------------------------------
     def get_timer(self) -> float | None:

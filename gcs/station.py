@@ -30,6 +30,7 @@ from gcs.fleet_view import (
     VehicleDiscovered,
     VehicleFound,
     VehicleLost,
+    VehicleRebooted,
     WaypointReached,
 )
 from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
@@ -235,6 +236,8 @@ class GroundStation(Node):
             self.strategy.vehicle_lost(event.system_id, t)
         elif isinstance(event, VehicleFound) and event.system_id in self.clients:
             self.strategy.vehicle_found(event.system_id, t)
+        elif isinstance(event, VehicleRebooted) and event.system_id in self.clients:
+            self.dispatcher.vehicle_rebooted(event.system_id)
         elif isinstance(event, WaypointReached):
             point = self.dispatcher.reached(event.system_id, event.seq)
             if isinstance(point, Waypoint):

@@ -111,3 +111,17 @@ def test_sent_points_are_the_accepted_ones_once_each_in_order() -> None:
     d.take_uploads(3.0, ALL)
     d.upload_done(1, ok=True, now_s=3.0)
     assert d.sent_points(1) == [a, b, c]
+
+
+def test_a_rebooted_vehicle_is_sent_its_plan_again() -> None:
+    d = Dispatcher()
+    a, b = Point(1), Point(2)
+    d.want(1, (a, b))
+    d.take_uploads(0.0, ALL)
+    d.upload_done(1, ok=True, now_s=0.1)
+    assert d.take_uploads(0.2, ALL) == []
+    d.vehicle_rebooted(1)
+    # Items it reports now index no mission it holds.
+    assert d.reached(1, 0) is None
+    (upload,) = d.take_uploads(0.3, ALL)
+    assert upload.waypoints == (a, b)

@@ -8,6 +8,7 @@ from gcs.fleet_view import (
     VehicleDiscovered,
     VehicleFound,
     VehicleLost,
+    VehicleRebooted,
     WaypointReached,
 )
 from geometry.frames import GeoOrigin
@@ -87,3 +88,55 @@ def test_telemetry_from_an_unannounced_system_is_ignored() -> None:
         from_vehicle(mavlink.MAVLink_primary_sensor_message(0, lat, lon, 0, 0, 1.0, 250), 9), 0.0
     )
     assert view.take_events() == [] and view.vehicles == {}
+
+
+def position(sysid: int, time_boot_ms: int, north_m: float = 0.0) -> MAVLinkMessage:
+    lat, lon = ORIGIN.to_degE7(north_m, 0.0)
+    return from_vehicle(
+        mavlink.MAVLink_global_position_int_message(
+            time_boot_ms, lat, lon, 0, 1228650, 4208, 0, 0, 0
+        ),
+        sysid,
+    )
+
+
+def sensor(sysid: int, time_boot_ms: int, fitness: float = 0.0) -> MAVLinkMessage:
+    lat, lon = ORIGIN.to_degE7(0.0, 0.0)
+    return from_vehicle(
+        mavlink.MAVLink_primary_sensor_message(time_boot_ms, lat, lon, 0, 0, fitness, 250), sysid
+    )
+
+
+def test_mission_time_is_the_newest_of_all_the_vehicles_timestamps() -> None:
+    # Positions come at 1 Hz, readings at 5 Hz: a decision on the reading at 10.8 s
+    # must not be stamped 10.0 s.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.handle_message(position(1, 10_000), 0.1)
+    view.handle_message(sensor(1, 10_800, 0.5), 0.2)
+    assert view.sim_time_s == 10.8
+    proximity = mavlink.MAVLink_proximity_state_message(
+        11_000, 1, 0, 250.0, float("nan"), 300.0, -90.0
+    )
+    view.handle_message(from_vehicle(proximity, 1), 0.3)
+    assert view.sim_time_s == 11.0
+    # A reading reordered on the way keeps its own stamp and does not run the clock back.
+    view.take_events()
+    view.handle_message(sensor(1, 10_600), 0.4)
+    (late,) = view.take_events()
+    assert late.time_s == 10.6 and view.sim_time_s == 11.0
+
+
+def test_a_vehicle_clock_running_backwards_is_a_reboot_and_mission_time_runs_on() -> None:
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.handle_message(position(1, 100_000), 1.0)
+    view.take_events()
+    view.handle_message(position(1, 1_000), 2.0)
+    assert view.take_events() == [VehicleRebooted(1, 2.0, 100.0, 1.0)]
+    assert view.sim_time_s == 100.0
+    view.handle_message(position(1, 5_000), 6.0)
+    view.handle_message(sensor(1, 5_200), 6.1)
+    (reading,) = view.take_events()
+    # The vehicle's clock resumes from the mission time at the reboot.
+    assert view.sim_time_s == 104.2 and reading.time_s == 104.2
