@@ -77,6 +77,9 @@ class SearchConfig:
         that noise-free readings do not claim a zero error.
     pinpoint : PinpointCriterion
         When an estimate counts as pinpointed.
+    role_handover_s : float
+        Mission seconds a vehicle must stay lost (after the link watchdog's 3 s) before
+        its role and search points move to others; one heard again sooner keeps them.
     """
 
     area: Area
@@ -92,6 +95,7 @@ class SearchConfig:
     detection_fitness: float = 0.0
     fitness_noise_floor: float = 0.01
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
+    role_handover_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:

@@ -1,4 +1,5 @@
-"""Role allocation (paper sec. 3): who pinpoints the target in hand and who keeps searching."""
+"""Role allocation (paper sec. 3): who pinpoints the target in hand and who keeps searching,
+and when a silent vehicle's role moves to another."""
 
 from __future__ import annotations
 
@@ -47,3 +48,39 @@ def choose_team(
         return tuple(v for v in staying if v in keep)
     others = sorted((v for v in alive if v not in staying), key=distance_m)
     return (*staying, *others[: size - len(staying)])
+
+
+class HandoverDelay:
+    """Roles move off a silent vehicle only once it has been silent for `delay_s`.
+
+    The link watchdog calls a vehicle lost after 3 s without a heartbeat; on a lossy link
+    that happens to vehicles that are flying on fine, and moving a pinpointer's role at
+    each such gap scatters the team. A vehicle heard again within the delay keeps its
+    role and its plan.
+
+    Parameters
+    ----------
+    delay_s : float
+        Mission seconds from the loss to the hand-over (0: at once).
+    """
+
+    def __init__(self, delay_s: float) -> None:
+        self.delay_s = delay_s
+        self._silent_since_s: dict[int, float] = {}
+
+    def silent(self, vehicle_id: int, now_s: float) -> None:
+        """The vehicle was reported lost at `now_s` (a repeat keeps the first time)."""
+        self._silent_since_s.setdefault(vehicle_id, now_s)
+
+    def heard(self, vehicle_id: int) -> bool:
+        """The vehicle is back; True if it was still within the delay (nothing moved)."""
+        return self._silent_since_s.pop(vehicle_id, None) is not None
+
+    def due(self, now_s: float) -> list[int]:
+        """Vehicles silent for the whole delay by `now_s`, lowest id first; they are forgotten."""
+        due = sorted(
+            v for v, since_s in self._silent_since_s.items() if now_s - since_s >= self.delay_s
+        )
+        for v in due:
+            del self._silent_since_s[v]
+        return due

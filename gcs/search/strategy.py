@@ -40,7 +40,7 @@ from gcs.search.records import (
     TargetQueued,
     Waypoint,
 )
-from gcs.search.roles import choose_team, team_size
+from gcs.search.roles import HandoverDelay, choose_team, team_size
 
 SEARCH = "search"
 MIGRATE = "migrate"
@@ -65,7 +65,7 @@ class SearchStrategy(Protocol):
         ...
 
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
-        """A vehicle fell silent; its role is taken over."""
+        """A vehicle fell silent; its role is taken over unless it is heard again soon."""
         ...
 
     def vehicle_found(self, vehicle_id: int, now_s: float) -> None:
@@ -150,6 +150,7 @@ class SwarmSearch:
         self._recent: deque[tuple[float, float, float]] = deque(maxlen=_RECENT_READINGS)
         self._events: list[SearchEvent] = []
         self._exhaustion_reported = False
+        self._handover = HandoverDelay(config.role_handover_s)
 
     # --- inputs -------------------------------------------------------------------
 
@@ -157,6 +158,7 @@ class SwarmSearch:
         self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
     ) -> None:
         """Record a reading: coverage, plan progress, migration, detection, estimates."""
+        self._hand_over_silent(now_s)
         self._position[vehicle_id] = (north_m, east_m)
         self._coverage.mark_scan(north_m, east_m)
         plan = self._plans.setdefault(vehicle_id, deque())
@@ -187,17 +189,23 @@ class SwarmSearch:
             pass
 
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
-        """Drop a vehicle: its unflown search points go back, its role is taken over."""
-        if vehicle_id not in self._alive:
-            return
-        self._alive.discard(vehicle_id)
-        self._set_role(vehicle_id, LOST, now_s, "vehicle lost")
-        self._replan.discard(vehicle_id)
-        self._assign(now_s, f"vehicle {vehicle_id} lost")
+        """A vehicle fell silent: once silent for ``config.role_handover_s`` it is dropped,
+        its unflown search points go back and its role is taken over."""
+        if vehicle_id in self._alive:
+            self._handover.silent(vehicle_id, now_s)
+            self._hand_over_silent(now_s)
+
+    def _hand_over_silent(self, now_s: float) -> None:
+        for vehicle_id in self._handover.due(now_s):
+            self._alive.discard(vehicle_id)
+            self._set_role(vehicle_id, LOST, now_s, "vehicle lost")
+            self._replan.discard(vehicle_id)
+            self._assign(now_s, f"vehicle {vehicle_id} lost")
 
     def vehicle_found(self, vehicle_id: int, now_s: float) -> None:
-        """Bring a vehicle back as a searcher, then rebalance the roles."""
-        if vehicle_id in self._alive:
+        """Bring a vehicle back: within the hand-over delay nothing moved; after it, it
+        searches and the roles are rebalanced."""
+        if self._handover.heard(vehicle_id) or vehicle_id in self._alive:
             return
         self._alive.add(vehicle_id)
         self._plans.setdefault(vehicle_id, deque())
@@ -208,6 +216,7 @@ class SwarmSearch:
 
     def next_waypoints(self, vehicle_id: int, now_s: float, count: int) -> list[Waypoint]:
         """The vehicle's plan topped up to `count` waypoints (empty for a lost vehicle)."""
+        self._hand_over_silent(now_s)
         if vehicle_id not in self._alive:
             return []
         plan = self._plans[vehicle_id]

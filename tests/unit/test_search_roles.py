@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gcs.search.roles import choose_team, team_size
+from gcs.search.roles import HandoverDelay, choose_team, team_size
 
 
 def test_three_of_four_pinpoint_and_one_keeps_searching() -> None:
@@ -41,3 +41,15 @@ def test_the_farthest_member_leaves_a_team_too_large() -> None:
 def test_lost_members_drop_out_and_unknown_positions_come_last() -> None:
     positions = {1: (0.0, 0.0), 4: (10.0, 0.0)}
     assert choose_team((2, 1), (1, 3, 4, 5), positions, (0.0, 0.0), 3) == (1, 4, 3)
+
+
+def test_a_silent_vehicle_is_handed_over_only_after_the_delay() -> None:
+    delay = HandoverDelay(10.0)
+    delay.silent(2, 100.0)
+    delay.silent(2, 105.0)  # a repeat keeps the first time
+    assert delay.due(109.9) == []
+    assert delay.due(110.0) == [2]
+    assert delay.due(200.0) == []
+    delay.silent(3, 120.0)
+    assert delay.heard(3) and not delay.heard(3)
+    assert delay.due(200.0) == []

@@ -27,6 +27,8 @@ AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
 PAPER_TARGET = (2600.0, 2900.0)
 SPEED_MPS = 42.08
 DT_S = 0.2
+# Mission seconds a lost vehicle keeps its role (SearchConfig.role_handover_s), and a step.
+HANDOVER_S = 10.0 + DT_S
 
 
 def config(strategy: str = "paper", vehicles: Sequence[int] = (1, 2, 3, 4)) -> SearchConfig:
@@ -245,6 +247,7 @@ def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
     f.run_until(lambda: bool(f.strategy.targets()), 600.0)
     searcher = next(v for v, r in f.strategy.roles().items() if r == "search")
     f.lose(searcher)
+    f.run_until(lambda: f.strategy.roles()[searcher] == "lost", f.now_s + HANDOVER_S)
     roles = f.strategy.roles()
     assert roles[searcher] == "lost"
     assert sorted(roles.values()) == ["lost", "pinpoint t1", "pinpoint t1", "search"]
@@ -260,6 +263,8 @@ def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
     searchers = [v for v, r in f.strategy.roles().items() if r == "search"]
     assert len(team) == 3 and len(searchers) == 2
     f.lose(team[0])
+    seen = len(f.events)
+    f.run_until(lambda: f.strategy.roles()[team[0]] == "lost", f.now_s + HANDOVER_S)
     roles = f.strategy.roles()
     assert sum(r == "pinpoint t1" for r in roles.values()) == 3
     joined = next(v for v in searchers if roles[v] == "pinpoint t1")
@@ -270,7 +275,7 @@ def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
         return math.dist(f.position[v], (target.north_m, target.east_m))
 
     assert distance(joined) <= distance(stayed)
-    takeover = [e for e in f.strategy.take_events() if isinstance(e, RoleChange)]
+    takeover = [e for e in f.events[seen:] if isinstance(e, RoleChange)]
     assert [(e.vehicle_id, e.new_role) for e in takeover] == [
         (team[0], "lost"),
         (joined, "pinpoint t1"),
@@ -278,11 +283,28 @@ def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
     assert takeover[1].reason == f"vehicle {team[0]} lost"
 
 
+def test_a_pinpointer_silent_for_a_heartbeat_gap_keeps_its_role() -> None:
+    # A lossy link drops three heartbeats in a row now and then: the watchdog calls the
+    # vehicle lost, but it flies on and must not be stripped of its role.
+    f = fleet()
+    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
+    seen = len(f.events)
+    f.strategy.vehicle_lost(team[0], f.now_s)
+    f.run_until(lambda: False, f.now_s + 3.0)
+    f.strategy.vehicle_found(team[0], f.now_s)
+    f.events.extend(f.strategy.take_events())
+    assert not [e for e in f.events[seen:] if isinstance(e, RoleChange)]
+    assert f.strategy.roles()[team[0]] == "pinpoint t1"
+
+
 def test_a_vehicle_found_again_searches() -> None:
     f = fleet(targets=())
     f.run_until(lambda: f.now_s > 30.0, 100.0)
     f.strategy.vehicle_lost(2, f.now_s)
-    f.strategy.vehicle_found(2, f.now_s)
+    f.strategy.next_waypoints(1, f.now_s + HANDOVER_S, 2)
+    assert f.strategy.roles()[2] == "lost"
+    f.strategy.vehicle_found(2, f.now_s + HANDOVER_S)
     assert f.strategy.roles()[2] == "search"
     assert 2 in f.strategy.replan_needed()
     assert f.strategy.next_waypoints(2, f.now_s, 2)
