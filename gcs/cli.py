@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import TypeVar
 
 from gcs.run_folder import write_results
+from gcs.search import SearchConfig
 from gcs.serve import NoFleet, serve
 from protocol.links.udp import parse_host_port
-from protocol.mission_file import MissionFileError, load_mission, load_plan
+from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
 
 T = TypeVar("T")
 
@@ -147,9 +148,14 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _load(loader: Callable[[str], T], path: str) -> T:
     try:
-        return loader(path)
+        loaded = loader(path)
     except MissionFileError as exc:
         raise UsageError(str(exc)) from None
+    if isinstance(loaded, MissionPlan):
+        ids = range(1, loaded.swarm.size + 1)
+        for line in SearchConfig.from_mission(loaded.area, loaded.search, ids).coverage_warnings():
+            print(f"gcs: warning: {path}: {line}", file=sys.stderr)
+    return loaded
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -99,3 +99,17 @@ def mutate(code: int, rate: float, n_bits: int, rng: np.random.Generator) -> int
     flips = rng.random(n_bits) < rate
     mask = int(np.dot(flips, 1 << np.arange(n_bits)))
     return code ^ mask
+
+
+def to_gray(index: int) -> int:
+    """The reflected binary (Gray) code of an axis index: neighbours differ in one bit."""
+    return index ^ (index >> 1)
+
+
+def from_gray(gray: int) -> int:
+    """The axis index of a Gray code (inverse of :func:`to_gray`)."""
+    index = 0
+    while gray:
+        index ^= gray
+        gray >>= 1
+    return index

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -111,6 +112,36 @@ class SearchConfig:
     def detection_range_m(self) -> float:
         """Largest distance between the centres at which the fitness is positive, metres."""
         return self.scan_radius_m + self.target_radius_m
+
+    def coverage_warnings(self) -> list[str]:
+        """One line per setting that makes the chromosome grid too coarse for the sensor.
+
+        Visiting every grid point covers the area only if every point of a cell is within
+        the scan radius of the cell's centre (spacing at most sqrt(2) scan radii), and the
+        taboo list skips only ground a reading has seen only if the taboo radius is at
+        most the scan radius. Otherwise the search still ends only once the ground is
+        covered (the strategies sweep what the grid left), but later. Each line names the
+        mission key.
+        """
+        spacing_m = max(
+            (self.area.north_m[1] - self.area.north_m[0]) / (1 << self.bits_per_axis),
+            (self.area.east_m[1] - self.area.east_m[0]) / (1 << self.bits_per_axis),
+        )
+        warnings = []
+        if spacing_m > math.sqrt(2.0) * self.scan_radius_m:
+            warnings.append(
+                f"search.bits_per_axis: {self.bits_per_axis} bits put the grid points "
+                f"{spacing_m:.0f} m apart, more than the scan circle reaches "
+                f"({math.sqrt(2.0) * self.scan_radius_m:.0f} m for scan radius "
+                f"{self.scan_radius_m:g} m): the ground between them is swept after the grid"
+            )
+        if self.taboo_radius_m > self.scan_radius_m:
+            warnings.append(
+                f"search.taboo_radius_m: {self.taboo_radius_m:g} m is more than the scan radius "
+                f"{self.scan_radius_m:g} m: grid points are tabooed over ground no reading saw, "
+                "which is swept after the grid"
+            )
+        return warnings
 
     @classmethod
     def from_mission(

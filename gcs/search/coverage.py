@@ -9,6 +9,7 @@ the vehicle that was to fly there is lost before reaching it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,21 +38,38 @@ class CellRaster:
         self._east_m = self._centres_m(self._east_lo_m, self._cell_east_m, n_east)
         self.counts: NDArray[np.int64] = np.zeros((n_north, n_east), dtype=np.int64)
 
-    def add_disk(self, north_m: float, east_m: float, radius_m: float, delta: int = 1) -> None:
-        """Add `delta` to every cell whose centre is within `radius_m` (inclusive) of a point."""
-        _add_disk(
-            self.counts,
-            self._north_m,
-            self._east_m,
-            north_m,
-            east_m,
-            radius_m,
-            self._north_lo_m,
-            self._east_lo_m,
-            self._cell_north_m,
-            self._cell_east_m,
-            delta,
+    def add_disk(self, north_m: float, east_m: float, radius_m: float, delta: int = 1) -> int:
+        """Add `delta` to every cell whose centre is within `radius_m` (inclusive) of a point.
+
+        Returns the number of cells whose count was zero before (newly marked for a
+        positive `delta`).
+        """
+        return int(
+            _add_disk(
+                self.counts,
+                self._north_m,
+                self._east_m,
+                north_m,
+                east_m,
+                radius_m,
+                self._north_lo_m,
+                self._east_lo_m,
+                self._cell_north_m,
+                self._cell_east_m,
+                delta,
+            )
         )
+
+    def disk(self, north_m: float, east_m: float, radius_m: float) -> NDArray[np.bool_]:
+        """Cells whose centre is within `radius_m` (inclusive) of a point, raster-shaped."""
+        dn = self._north_m[:, None] - north_m
+        de = self._east_m[None, :] - east_m
+        return np.asarray(dn * dn + de * de <= radius_m * radius_m)
+
+    def centres_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Cell centres, (north_m, east_m) each raster-shaped."""
+        north_m, east_m = np.meshgrid(self._north_m, self._east_m, indexing="ij")
+        return north_m, east_m
 
     @staticmethod
     def _centres_m(low_m: float, cell_m: float, n_cells: int) -> NDArray[np.float64]:
@@ -75,7 +93,7 @@ def _add_disk(
     cell_size_north_m: float,
     cell_size_east_m: float,
     delta: int,
-) -> None:
+) -> int:
     # Compiled, and only over the window of cells that can intersect the disk: it runs
     # at the 5 Hz reading rate of every vehicle, twice per reading.
     first_row = max(math.floor((north_m - radius_m - north_lo_m) / cell_size_north_m), 0)
@@ -87,16 +105,27 @@ def _add_disk(
         math.ceil((east_m + radius_m - east_lo_m) / cell_size_east_m) + 1, counts.shape[1]
     )
     r2 = radius_m * radius_m
+    was_zero = 0
     for i in range(first_row, last_row):
         dn = cell_north_m[i] - north_m
         for j in range(first_col, last_col):
             de = cell_east_m[j] - east_m
             if dn * dn + de * de <= r2:
+                if counts[i, j] == 0:
+                    was_zero += 1
                 counts[i, j] += delta
+    return was_zero
 
 
 class Coverage:
     """Where the primary sensor has looked, and which chromosome grid points that rules out.
+
+    The searched ground is a raster of cells about a fifth of the scan radius wide: a cell
+    is scanned once its centre lies inside the scan circle of some reading. The area is
+    fully searched when every cell is scanned or was given up as out of reach (a waypoint
+    the vehicle could not get to, see :meth:`mark_unreachable`), whatever the chromosome
+    grid says: a grid too coarse for the sensor, or a taboo radius wider than the scan
+    circle, leaves ground no reading has seen.
 
     Parameters
     ----------
@@ -123,25 +152,82 @@ class Coverage:
         cell_m = scan_radius_m / cells_per_scan_radius
         self._scan_radius_m = scan_radius_m
         self._taboo_radius_m = taboo_radius_m
-        self._scanned = CellRaster(
-            area,
+        shape = (
             max(1, math.ceil((area.north_m[1] - area.north_m[0]) / cell_m)),
             max(1, math.ceil((area.east_m[1] - area.east_m[0]) / cell_m)),
         )
+        self._scanned = CellRaster(area, *shape)
+        self._given_up = CellRaster(area, *shape)
         self._searched_codes = CellRaster(area, grid.cells_per_axis, grid.cells_per_axis)
+        # Cells neither scanned nor given up, kept as a count so that asking whether the
+        # area is covered costs nothing at the reading rate.
+        self._unsettled = shape[0] * shape[1]
+        self._any_given_up = False
+
+    @property
+    def scan_radius_m(self) -> float:
+        """Radius of the scan circle, metres."""
+        return self._scan_radius_m
 
     def mark_scan(self, north_m: float, east_m: float) -> None:
         """Record a reading taken at a position: its scan circle is searched."""
-        self._scanned.add_disk(north_m, east_m, self._scan_radius_m)
+        newly = self._scanned.add_disk(north_m, east_m, self._scan_radius_m)
+        if newly and self._any_given_up:
+            self._unsettled = int(np.count_nonzero(~self._settled()))
+        else:
+            self._unsettled -= newly
+        self._searched_codes.add_disk(north_m, east_m, self._taboo_radius_m)
+
+    def mark_unreachable(self, north_m: float, east_m: float, radius_m: float) -> None:
+        """Give up the ground within `radius_m` of a point no vehicle could get to.
+
+        It counts as settled for :meth:`complete` (not as scanned for :meth:`fraction`),
+        and the grid points within the taboo radius of the point as searched.
+        """
+        self._given_up.add_disk(north_m, east_m, radius_m)
+        self._any_given_up = True
+        self._unsettled = int(np.count_nonzero(~self._settled()))
         self._searched_codes.add_disk(north_m, east_m, self._taboo_radius_m)
 
     def fraction(self) -> float:
         """Fraction of the area covered by at least one scan circle, 0..1."""
         return float(self._scanned.marked().mean())
 
+    def complete(self) -> bool:
+        """Whether every cell of the area is scanned or given up as out of reach."""
+        return self._unsettled == 0
+
+    def nearest_unsearched(
+        self,
+        north_m: float,
+        east_m: float,
+        claimed: Sequence[tuple[float, float]] = (),
+    ) -> tuple[float, float] | None:
+        """The unsettled cell centre nearest a point, or None when the area is covered.
+
+        Cells within the scan radius of a `claimed` point (one a vehicle is already
+        headed for, whose reading there will scan them) are passed over, unless nothing
+        else is left.
+        """
+        if self.complete():
+            return None
+        open_cells = ~self._settled()
+        free = open_cells.copy()
+        for point in claimed:
+            free &= ~self._scanned.disk(*point, self._scan_radius_m)
+        if free.any():
+            open_cells = free
+        cell_north_m, cell_east_m = self._scanned.centres_m()
+        d2 = (cell_north_m - north_m) ** 2 + (cell_east_m - east_m) ** 2
+        index = int(np.argmin(np.where(open_cells, d2, np.inf)))
+        return float(cell_north_m.flat[index]), float(cell_east_m.flat[index])
+
     def searched_codes(self) -> NDArray[np.bool_]:
         """Per chromosome code (flat index), whether a reading was taken within the taboo radius."""
         return self._searched_codes.marked().ravel()
+
+    def _settled(self) -> NDArray[np.bool_]:
+        return np.asarray(self._scanned.marked() | self._given_up.marked())
 
 
 class TabooList:

@@ -2,7 +2,8 @@
 
 The paper's adaptive-evolutionary algorithm keeps a "best guess so far": the nearest
 chromosome of the position with the highest fitness read on the target, and mutates it
-at a rate that falls as that fitness rises, so successive points close in on the target.
+less as that fitness rises, so successive points close in on the target
+(:func:`adaptive_mutation`).
 The grid cannot place a target better than its spacing, so each target also carries a
 least-squares estimate of its centre (:mod:`gcs.search.estimator`); once that estimate
 is finer than the grid, pinpointers fly straight passes across it instead, in turning
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid
+from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid, from_gray, to_gray
 from gcs.search.config import SearchConfig
 from gcs.search.estimator import (
     CentreFit,
@@ -41,17 +42,56 @@ _MAX_FIT_READINGS = 400
 _REACH_MARGIN_M = 100.0
 
 
-def adaptive_mutation_rate(fitness: float) -> float:
-    """Per-bit flip probability of the adaptive algorithm: ``0.5 * (1 - fitness)``.
+def adaptive_mutation(
+    best: BestGuess,
+    grid: ChromosomeGrid,
+    scan_radius_m: float,
+    target_radius_m: float,
+    rng: np.random.Generator,
+) -> int:
+    """The adaptive algorithm's child of the best guess: mutation falls as fitness rises.
 
-    Why this law: at fitness 0 it is the blind search's maximum mutation (0.5 makes
-    the child uniform, nothing is known), at fitness 1 the best guess already covers the
-    target and is kept unchanged, and in between it falls linearly because ``1 - f`` is
-    nearly proportional to the distance left to the centre: for equal scan and target
-    radii r, ``f(d) ~= 1 - 2 d / (pi r)`` near the centre, so the expected number of
-    flipped bits shrinks in step with the remaining error.
+    The best reading's fitness f says how far the target's centre is from where it was
+    read: d(f) (:func:`~gcs.search.estimator.distance_for_fitness_m`), 500 m at f = 0 for
+    the paper's radii, 0 at f = 1. Each axis index of the best guess's code is mutated in
+    its Gray code (neighbouring cells differ in one bit, so no move of one cell needs many
+    flips): a bit may flip, at the maximum rate 0.5, only if flipping it alone moves the
+    index by no more than the cells d(f) spans, and a child moved farther along an axis
+    is drawn again. As fitness rises fewer bits may flip and the children close in on the
+    best guess, which is the paper's principle with a mutation that keeps it.
+
+    The floor: the flips to the neighbouring cells are always allowed, and a child equal
+    to its parent is drawn again, so every point sent is a new look (at f = 1 the plain
+    ``0.5 (1 - f)`` law re-sent the same point for ever).
+
+    Returns
+    -------
+    int
+        The child's code.
     """
-    return MAX_MUTATION_RATE * (1.0 - min(max(fitness, 0.0), 1.0))
+    distance_m = distance_for_fitness_m(best.fitness, scan_radius_m, target_radius_m)
+    i_north, i_east = divmod(best.code, grid.cells_per_axis)
+    reach_north = max(1, math.ceil(distance_m / grid.spacing_north_m))
+    reach_east = max(1, math.ceil(distance_m / grid.spacing_east_m))
+    while True:
+        north = _mutate_axis(i_north, reach_north, grid.bits_per_axis, rng)
+        east = _mutate_axis(i_east, reach_east, grid.bits_per_axis, rng)
+        if (north, east) != (i_north, i_east):
+            return north * grid.cells_per_axis + east
+
+
+def _mutate_axis(index: int, reach_cells: int, n_bits: int, rng: np.random.Generator) -> int:
+    # Terminates: flipping no bit gives the parent, which is within reach.
+    gray = to_gray(index)
+    allowed = [
+        bit for bit in range(n_bits) if abs(from_gray(gray ^ (1 << bit)) - index) <= reach_cells
+    ]
+    while True:
+        flips = rng.random(len(allowed)) < MAX_MUTATION_RATE
+        mask = sum(1 << bit for bit, flip in zip(allowed, flips, strict=True) if flip)
+        child = from_gray(gray ^ mask)
+        if abs(child - index) <= reach_cells:
+            return child
 
 
 @dataclass(frozen=True)

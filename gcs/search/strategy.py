@@ -23,12 +23,12 @@ from typing import Protocol
 import numpy as np
 
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
-from gcs.search.chromosome import ChromosomeGrid, mutate
+from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
 from gcs.search.pattern import SearchPattern
-from gcs.search.pinpoint import TargetTrack, adaptive_mutation_rate, crossing_pass
+from gcs.search.pinpoint import TargetTrack, adaptive_mutation, crossing_pass
 from gcs.search.records import (
     AreaExhausted,
     Detection,
@@ -45,6 +45,8 @@ from gcs.search.roles import HandoverDelay, choose_team, team_size
 SEARCH = "search"
 MIGRATE = "migrate"
 LOST = "lost"
+# Why of a point sent to ground no reading has seen once the pattern has nothing left.
+SWEEP = "sweep"
 
 # Zero readings this recent seed a new target's constraints: about 100 s of a
 # four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
@@ -62,6 +64,12 @@ class SearchStrategy(Protocol):
 
     def waypoint_reached(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
         """The vehicle reports it reached one of the waypoints it was given."""
+        ...
+
+    def waypoint_unreachable(
+        self, vehicle_id: int, waypoint: Waypoint, now_s: float, closest_m: float
+    ) -> None:
+        """The ground station gave up on a waypoint the vehicle made no progress to."""
         ...
 
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
@@ -97,7 +105,7 @@ class SearchStrategy(Protocol):
         ...
 
     def done(self) -> bool:
-        """Every known target pinpointed and the area fully searched."""
+        """Every known target pinpointed and the area fully searched (its ground covered)."""
         ...
 
     def take_events(self) -> list[SearchEvent]:
@@ -161,6 +169,8 @@ class SwarmSearch:
         self._hand_over_silent(now_s)
         self._position[vehicle_id] = (north_m, east_m)
         self._coverage.mark_scan(north_m, east_m)
+        if self._coverage.complete():
+            self._note_exhaustion(now_s)
         plan = self._plans.setdefault(vehicle_id, deque())
         while plan and math.hypot(plan[0].north_m - north_m, plan[0].east_m - east_m) <= (
             plan[0].acceptance_radius_m
@@ -187,6 +197,28 @@ class SwarmSearch:
             return
         while self._consume_head(vehicle_id, now_s) != waypoint:
             pass
+
+    def waypoint_unreachable(
+        self, vehicle_id: int, waypoint: Waypoint, now_s: float, closest_m: float
+    ) -> None:
+        """Drop a waypoint the vehicle could not get to (and any planned before it).
+
+        A search or sweep point's ground counts as out of reach: the cells within
+        `closest_m` (the nearest the vehicle came, at least a scan radius) of it are given
+        up and its grid points tabooed, so the search plans elsewhere and can still end.
+        """
+        plan = self._plans.get(vehicle_id, deque())
+        if waypoint not in plan:
+            return
+        while plan.popleft() != waypoint:
+            pass
+        if waypoint.why in (SEARCH, SWEEP):
+            self._coverage.mark_unreachable(
+                waypoint.north_m, waypoint.east_m, max(closest_m, self._coverage.scan_radius_m)
+            )
+            if self._coverage.complete():
+                self._note_exhaustion(now_s)
+        self._replan.add(vehicle_id)
 
     def vehicle_lost(self, vehicle_id: int, now_s: float) -> None:
         """A vehicle fell silent: once silent for ``config.role_handover_s`` it is dropped,
@@ -390,10 +422,19 @@ class SwarmSearch:
             self._events.append(EnteredArea(now_s, vehicle_id))
 
     def _area_searched(self) -> bool:
-        # The pattern has nothing left and no search point is still waiting to be flown.
-        return self._pattern.exhausted() and not any(
-            w.why == SEARCH for v in self._alive for w in self._plans[v]
+        # Every cell of the area scanned (or out of reach), the pattern has nothing left
+        # and no search point is still waiting to be flown. The grid alone is not enough:
+        # one too coarse for the sensor leaves ground unseen when its points are all used.
+        return (
+            self._coverage.complete()
+            and self._pattern.exhausted()
+            and not any(w.why == SEARCH for v in self._alive for w in self._plans[v])
         )
+
+    def _note_exhaustion(self, now_s: float) -> None:
+        if not self._exhaustion_reported and self._area_searched():
+            self._exhaustion_reported = True
+            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
 
     # --- plans ------------------------------------------------------------------------
 
@@ -419,11 +460,17 @@ class SwarmSearch:
         point = self._pattern.next_point(vehicle_id, *start)
         if point is not None:
             return [Waypoint(point[0], point[1], acceptance_m, SEARCH)]
+        # The pattern has nothing left: sweep the nearest ground no reading has seen,
+        # passing over what this or another vehicle is already headed for.
+        claimed = [
+            (w.north_m, w.east_m) for v in self._alive for w in self._plans[v] if w.why == SWEEP
+        ]
+        point = self._coverage.nearest_unsearched(*start, claimed)
+        if point is not None:
+            return [Waypoint(point[0], point[1], acceptance_m, SWEEP)]
         if not self._area_searched():
             return []
-        if not self._exhaustion_reported:
-            self._exhaustion_reported = True
-            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
+        self._note_exhaustion(now_s)
         if self._active is None:
             return []
         # Nothing left to search: everyone joins the pinpointing.
@@ -449,10 +496,11 @@ class SwarmSearch:
                 Waypoint(entry[0], entry[1], acceptance_m, why),
                 Waypoint(leave[0], leave[1], acceptance_m, why),
             ]
-        code = mutate(
-            track.best.code,
-            adaptive_mutation_rate(track.best.fitness),
-            self._grid.n_bits,
+        code = adaptive_mutation(
+            track.best,
+            self._grid,
+            self._config.scan_radius_m,
+            self._config.target_radius_m,
             self._rng,
         )
         north_m, east_m = self._grid.decode(code)

@@ -1,7 +1,8 @@
-"""Chromosome coding (decode, nearest-code encode), mutation and the adaptive mutation rate."""
+"""Chromosome coding (decode, nearest-code encode, Gray code) and the two mutations."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -9,8 +10,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid, mutate
-from gcs.search.pinpoint import adaptive_mutation_rate
+from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid, from_gray, mutate, to_gray
+from gcs.search.estimator import distance_for_fitness_m
+from gcs.search.pinpoint import BestGuess, adaptive_mutation
 from protocol.mission_file import Area
 
 GRID = ChromosomeGrid(Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0)), bits_per_axis=4)
@@ -71,26 +73,53 @@ def test_maximum_mutation_makes_the_child_uniform_whatever_the_parent() -> None:
     assert counts[0b0101_1010] > 0
 
 
-def test_adaptive_rate_is_maximum_at_zero_fitness_and_zero_at_full_fitness() -> None:
-    assert adaptive_mutation_rate(0.0) == MAX_MUTATION_RATE == 0.5
-    assert adaptive_mutation_rate(1.0) == 0.0
-    assert adaptive_mutation_rate(0.6) == pytest.approx(0.2)
+@given(st.integers(0, 255))
+def test_gray_code_round_trips_and_neighbours_differ_in_one_bit(index: int) -> None:
+    assert from_gray(to_gray(index)) == index
+    assert bin(to_gray(index) ^ to_gray(index + 1)).count("1") == 1
 
 
-@given(st.floats(0, 1), st.floats(0, 1))
-def test_adaptive_rate_falls_as_fitness_rises(low: float, high: float) -> None:
-    low, high = sorted((low, high))
-    assert adaptive_mutation_rate(high) <= adaptive_mutation_rate(low)
+def children_distances_m(fitness_value: float, rng: np.random.Generator, n: int = 2000):
+    """Distances to the target of children of best guesses read at that fitness.
+
+    The target is anywhere in the area's interior; the best reading lies at the distance
+    d(f) the fitness law gives, in any direction.
+    """
+    d_m = distance_for_fitness_m(fitness_value, 250.0, 250.0)
+    distances = []
+    for _ in range(n):
+        target = rng.uniform(500.0, 3500.0, 2)
+        bearing = rng.uniform(0.0, 2.0 * math.pi)
+        read_at = target + d_m * np.array([math.cos(bearing), math.sin(bearing)])
+        best = BestGuess(GRID.encode(*read_at), fitness_value, *read_at)
+        child = adaptive_mutation(best, GRID, 250.0, 250.0, rng)
+        distances.append(math.dist(GRID.decode(child), target))
+    return np.array(distances)
 
 
-def test_adaptive_rate_flips_fewer_bits_as_fitness_rises() -> None:
-    rng = np.random.default_rng(3)
+def test_adaptive_mutation_points_converge_on_the_centre_as_fitness_rises() -> None:
+    # Measured (2000 children each, 250 m grid): median distance to the target 603 m at
+    # f = 0.01, 497 m at 0.3, 358 m at 0.5, 311 m at 1 (the grid's neighbours of the best
+    # cell); the old per-bit 0.5 (1 - f) law gave 1774, 1503, 1114 and 100 m (at f = 1 it
+    # re-sent the best guess itself every time).
+    rng = np.random.default_rng(11)
+    fitnesses = (0.01, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
+    medians = [float(np.median(children_distances_m(f, rng))) for f in fitnesses]
+    # Falling with fitness (within the sampling noise of a median of 2000).
+    assert all(later <= earlier + 15.0 for earlier, later in itertools.pairwise(medians))
+    spacing_m = GRID.spacing_north_m
+    for f, median in zip(fitnesses, medians, strict=True):
+        assert median <= distance_for_fitness_m(f, 250.0, 250.0) + 1.5 * spacing_m
+    assert medians[-1] <= 1.3 * spacing_m
 
-    def mean_flipped_bits(fitness: float) -> float:
-        rate = adaptive_mutation_rate(fitness)
-        return float(np.mean([bin(mutate(0, rate, 8, rng)).count("1") for _ in range(4000)]))
 
-    flipped = [mean_flipped_bits(f) for f in (0.0, 0.5, 0.9)]
-    assert flipped == sorted(flipped, reverse=True)
-    assert flipped[0] == pytest.approx(4.0, abs=0.1)
-    assert flipped[2] == pytest.approx(0.4, abs=0.05)
+@given(st.integers(0, 255), st.floats(0.0, 1.0), st.integers(0, 2**32 - 1))
+def test_adaptive_mutation_moves_within_the_distance_left_and_never_resends_the_parent(
+    code: int, fitness_value: float, seed: int
+) -> None:
+    best = BestGuess(code, fitness_value, *GRID.decode(code))
+    child = adaptive_mutation(best, GRID, 250.0, 250.0, np.random.default_rng(seed))
+    reach = max(1, math.ceil(distance_for_fitness_m(fitness_value, 250.0, 250.0) / 250.0))
+    (pn, pe), (cn, ce) = divmod(code, 16), divmod(child, 16)
+    assert child != code
+    assert abs(cn - pn) <= reach and abs(ce - pe) <= reach

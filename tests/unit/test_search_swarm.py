@@ -17,8 +17,8 @@ import pytest
 
 from gcs.run_log import event_record
 from gcs.search import SearchConfig, SearchStrategy, make_strategy
-from gcs.search.chromosome import ChromosomeGrid, mutate
-from gcs.search.pinpoint import BestGuess, adaptive_mutation_rate, improve_best_guess
+from gcs.search.chromosome import ChromosomeGrid
+from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
 from gcs.search.records import Detection, Pinpointed, RoleChange
 from geometry.circles import fitness
 from protocol.mission_file import Area
@@ -120,8 +120,7 @@ def test_adaptive_algorithm_converges_on_the_grid_point_nearest_the_target() -> 
         while best.code != grid.encode(*target) and rounds < 50:
             rounds += 1
             for k, p in enumerate(positions):
-                rate = adaptive_mutation_rate(best.fitness)
-                goal = np.array(grid.decode(mutate(best.code, rate, grid.n_bits, rng)))
+                goal = np.array(grid.decode(adaptive_mutation(best, grid, 250.0, 250.0, rng)))
                 # Readings along the straight leg, every 8.4 m.
                 leg = goal - p
                 for s in np.append(np.arange(8.4, np.linalg.norm(leg), 8.4), np.linalg.norm(leg)):
@@ -369,3 +368,48 @@ def test_events_are_json_records_with_a_kind() -> None:
     assert {"EnteredArea", "Detection", "RoleChange", "EstimateUpdate", "Pinpointed"} <= kinds
     assert all("now_s" in r for r in records)
     json.dumps(records)
+
+
+# --- when the search is complete ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("strategy", ["paper", "random", "lawnmower"])
+def test_a_grid_too_coarse_for_the_sensor_ends_only_once_its_ground_is_covered(
+    strategy: str,
+) -> None:
+    # One bit per axis: four grid points 2000 m apart. Flying them leaves most of the
+    # area unseen, the corner target among it; the old test ("no grid point left")
+    # ended the search complete at about a third of the area.
+    coarse = SearchConfig(
+        area=AREA, vehicle_ids=(1, 2, 3, 4), strategy=strategy, seed=1, bits_per_axis=1
+    )
+    corner = (200.0, 3800.0)
+    f = PointMassFleet(
+        make_strategy(coarse, np.random.default_rng(1)), (1, 2, 3, 4), [corner], fitness_sigma=0.02
+    )
+    f.run_until(f.strategy.done, 3600.0)
+    assert f.strategy.done()
+    assert f.strategy.coverage_fraction() == 1.0
+    (target,) = f.strategy.targets()
+    assert target.pinpointed_s is not None and error_m(target, corner) < 15.0
+    exhausted = next(e for e in f.events if e.kind == "area_exhausted")
+    assert exhausted.coverage_fraction == 1.0
+
+
+def test_ground_given_up_as_out_of_reach_is_not_planned_again_and_the_search_ends() -> None:
+    f = fleet(targets=())
+    f.run_until(lambda: f.now_s > 60.0, 100.0)
+    given_up = f.strategy.next_waypoints(1, f.now_s, 2)[0]
+    f.strategy.waypoint_unreachable(1, given_up, f.now_s, 400.0)
+    assert 1 in f.strategy.replan_needed()
+    planned = []
+    while not f.strategy.done() and f.now_s < 3600.0:
+        planned += [w for v in f.position for w in f.strategy.next_waypoints(v, f.now_s, 2)]
+        f.step()
+    assert f.strategy.done()
+    assert given_up not in planned
+    assert all(
+        math.dist((w.north_m, w.east_m), (given_up.north_m, given_up.east_m)) > 200.0
+        for w in planned
+        if w.why in ("search", "sweep")
+    )

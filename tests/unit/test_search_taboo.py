@@ -110,3 +110,58 @@ def test_coverage_fraction_counts_the_scanned_area() -> None:
             coverage.mark_scan(float(north_m), float(east_m))
     assert coverage.fraction() > 0.99
     assert coverage.searched_codes().all()
+
+
+def test_coverage_is_complete_only_when_every_cell_is_scanned_or_given_up() -> None:
+    small = ChromosomeGrid(Area((0.0, 1000.0), (0.0, 1000.0)), 1)
+    coverage = Coverage(small, scan_radius_m=250.0, taboo_radius_m=200.0)
+    # Four grid points 500 m apart: flying them all leaves ground unseen.
+    for north_m, east_m in small.points():
+        coverage.mark_scan(north_m, east_m)
+    assert coverage.searched_codes().all() and not coverage.complete()
+    # The nearest unseen cell, passing over ground a vehicle is already headed for.
+    first = coverage.nearest_unsearched(0.0, 0.0)
+    assert first is not None and first[0] < 100.0 and first[1] < 100.0
+    second = coverage.nearest_unsearched(0.0, 0.0, claimed=[first])
+    assert second is not None and math.dist(second, first) > 250.0
+    # Scan a band along the edges and give up the middle, as out of reach.
+    for along_m in np.arange(0.0, 1001.0, 50.0):
+        for north_m, east_m in (
+            (along_m, 0.0),
+            (along_m, 1000.0),
+            (0.0, along_m),
+            (1000.0, along_m),
+        ):
+            coverage.mark_scan(north_m, east_m)
+    assert not coverage.complete()
+    coverage.mark_unreachable(500.0, 500.0, 360.0)
+    assert coverage.complete() and coverage.nearest_unsearched(0.0, 0.0) is None
+    # Ground given up settles the search but is not counted as seen.
+    assert coverage.fraction() < 1.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(-500, 4500), st.floats(-500, 4500), st.booleans()),
+        min_size=1,
+        max_size=80,
+    )
+)
+def test_complete_is_every_cell_centre_within_reach_of_a_scan_or_given_up(
+    marks: list[tuple[float, float, bool]],
+) -> None:
+    coverage = Coverage(GRID, scan_radius_m=250.0, taboo_radius_m=200.0)
+    # The raster's cells are 50 m: centres at 25, 75, ..., 3975 m.
+    centres = np.arange(25.0, 4000.0, 50.0)
+    north_c, east_c = np.meshgrid(centres, centres, indexing="ij")
+    settled = np.zeros_like(north_c, dtype=bool)
+    for north_m, east_m, given_up in marks:
+        radius_m = 1500.0 if given_up else 250.0
+        if given_up:
+            coverage.mark_unreachable(north_m, east_m, radius_m)
+        else:
+            coverage.mark_scan(north_m, east_m)
+        settled |= np.hypot(north_c - north_m, east_c - east_m) <= radius_m
+        assert coverage.complete() == bool(settled.all())
+        assert (coverage.nearest_unsearched(0.0, 0.0) is None) == bool(settled.all())
