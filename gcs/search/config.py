@@ -34,6 +34,11 @@ class PinpointCriterion:
     estimate_interval_s : float
         Least interval between two re-estimates of a target, simulated seconds; it bounds
         the cost of the fit at the 5 Hz reading rate.
+    max_radius_misfit_f : float
+        Largest allowed F statistic of the assumed target radius against a fit with the
+        radius free (:func:`gcs.search.estimator.check_radius`): about 1 when the model
+        explains the readings, hundreds for a target of another size. A fit beyond it is
+        pinpointed only if the free fit's centre lies within `max_sigma_m` of its own.
     """
 
     min_positive_readings: int = 10
@@ -42,6 +47,7 @@ class PinpointCriterion:
     stable_count: int = 3
     stable_m: float = 15.0
     estimate_interval_s: float = 1.0
+    max_radius_misfit_f: float = 25.0
 
 
 @dataclass(frozen=True)

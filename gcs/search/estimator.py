@@ -114,6 +114,82 @@ def fit_centre(
     )
 
 
+@dataclass(frozen=True)
+class RadiusCheck:
+    """The readings fitted again with the target's radius free, against the assumed radius.
+
+    Parameters
+    ----------
+    misfit_f : float
+        F statistic of the assumed radius: ``(RSS_assumed - RSS_free) / s**2`` with ``s**2``
+        the free fit's residual variance (floored at the noise floor squared). About 1
+        when the assumed radius is right (the extra parameter takes out one noise
+        variance); a target of another size leaves a systematic misfit the free radius
+        removes, and F runs into the hundreds.
+    north_m, east_m, radius_m : float
+        The free fit's centre and target radius, metres.
+    """
+
+    misfit_f: float
+    north_m: float
+    east_m: float
+    radius_m: float
+
+
+def check_radius(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    fitness_values: ArrayLike,
+    scan_radius_m: float,
+    target_radius_m: float,
+    fit: CentreFit,
+    fitness_noise_floor: float,
+) -> RadiusCheck:
+    """Whether the assumed target radius explains the readings a fit was made on.
+
+    The rms residual alone cannot tell: sensor noise of 0.05 leaves as large a residual
+    as a 300 m target fitted as a 250 m one (whose centre is then 46 m off, 110 m for a
+    350 m target, with a sigma of a few metres). A second fit with the radius free, from
+    the fit's centre and the assumed radius, can (see :class:`RadiusCheck`).
+
+    Parameters
+    ----------
+    north_m, east_m, fitness_values : array_like
+        The readings the fit was made on.
+    scan_radius_m, target_radius_m : float
+        The scan radius and the target radius the fit assumed, metres.
+    fit : CentreFit
+        The fit with the assumed radius.
+    fitness_noise_floor : float
+        Least residual standard deviation assumed.
+    """
+    pn = np.asarray(north_m, dtype=np.float64)
+    pe = np.asarray(east_m, dtype=np.float64)
+    f = np.asarray(fitness_values, dtype=np.float64)
+
+    def residuals(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = np.hypot(pn - x[0], pe - x[1])
+        return fitness(d, scan_radius_m, float(x[2])) - f
+
+    start = np.array([fit.north_m, fit.east_m, target_radius_m])
+    free = least_squares(
+        residuals,
+        start,
+        x_scale=100.0,
+        bounds=([-np.inf, -np.inf, 1.0], [np.inf, np.inf, np.inf]),
+    )
+    rss_assumed = float(np.sum(residuals(start) ** 2))
+    rss_free = float(np.sum(np.asarray(free.fun) ** 2))
+    dof = max(int(np.count_nonzero(f > 0.0)) - 3, 1)
+    variance = max(rss_free / dof, fitness_noise_floor**2)
+    return RadiusCheck(
+        misfit_f=max(rss_assumed - rss_free, 0.0) / variance,
+        north_m=float(free.x[0]),
+        east_m=float(free.x[1]),
+        radius_m=float(free.x[2]),
+    )
+
+
 def fitness_slope_per_m(
     distance_m: NDArray[np.float64], scan_radius_m: float, target_radius_m: float
 ) -> NDArray[np.float64]:

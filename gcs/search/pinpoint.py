@@ -17,11 +17,14 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs.search.chromosome import MAX_MUTATION_RATE, ChromosomeGrid, from_gray, to_gray
 from gcs.search.config import SearchConfig
 from gcs.search.estimator import (
     CentreFit,
+    RadiusCheck,
+    check_radius,
     distance_for_fitness_m,
     fit_centre,
     max_bearing_gap_rad,
@@ -201,6 +204,13 @@ class TargetTrack:
         self._ambiguity_m = 0.0
         self._reach_m = 0.0
         self._update_reach()
+        empty = np.empty(0)
+        self._fit_readings: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] = (
+            empty,
+            empty,
+            empty,
+        )
+        self._radius_check: RadiusCheck | None = None
 
     @property
     def role(self) -> str:
@@ -353,6 +363,8 @@ class TargetTrack:
         ):
             return None
         self.fit = fit
+        self._fit_readings = (pn[near], pe[near], f[near])
+        self._radius_check = None
         self._history.append(self.centre())
         pos_n, pos_e = pn[positive], pe[positive]
         self._bearing_gap_rad = max_bearing_gap_rad(fit.north_m, fit.east_m, pos_n, pos_e)
@@ -377,7 +389,39 @@ class TargetTrack:
         latest = self._history[-1]
         if any(math.dist(h, latest) > criterion.stable_m for h in self._history):
             return False
-        return self._bearing_gap_rad < math.radians(criterion.max_bearing_gap_deg)
+        if self._bearing_gap_rad >= math.radians(criterion.max_bearing_gap_deg):
+            return False
+        return self.model_explains_readings()
+
+    def model_explains_readings(self) -> bool:
+        """Whether the assumed target radius explains the fit's readings.
+
+        It does if a fit with the radius free (:func:`~gcs.search.estimator.check_radius`)
+        does not fit significantly better, or puts the centre within the pinpoint sigma of
+        the fit's. A target of another size fits with a small sigma yet a systematic
+        misfit, its centre off by about as much as the radius is: such a fit is never
+        pinpointed. Computed once per fit, and only when asked (the pinpoint criterion
+        asks last), as it costs a second fit.
+        """
+        if self.fit is None:
+            return False
+        if self._radius_check is None:
+            north_m, east_m, fitness_values = self._fit_readings
+            self._radius_check = check_radius(
+                north_m,
+                east_m,
+                fitness_values,
+                self._config.scan_radius_m,
+                self._config.target_radius_m,
+                self.fit,
+                self._config.fitness_noise_floor,
+            )
+        check = self._radius_check
+        criterion = self._config.pinpoint
+        return (
+            check.misfit_f <= criterion.max_radius_misfit_f
+            or math.dist((check.north_m, check.east_m), self.centre()) <= criterion.max_sigma_m
+        )
 
     def estimate(self) -> TargetEstimate:
         """The public view of this target."""

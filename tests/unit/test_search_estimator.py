@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from gcs.search.estimator import fit_centre, max_bearing_gap_rad, principal_mirror
+from gcs.search.estimator import (
+    check_radius,
+    fit_centre,
+    max_bearing_gap_rad,
+    principal_mirror,
+)
 from geometry.circles import fitness
 
 TARGET = np.array([2600.0, 2900.0])
@@ -108,3 +113,24 @@ def test_bearing_gap_tells_one_pass_from_two_directions() -> None:
     assert max_bearing_gap_rad(*TARGET, *crossing.T) == pytest.approx(math.pi / 2, abs=0.05)
     assert max_bearing_gap_rad(*TARGET, *offset_pass.T) > math.pi
     assert max_bearing_gap_rad(0.0, 0.0, [], []) == 2 * math.pi
+
+
+def test_a_fit_of_a_target_of_another_radius_is_told_apart_from_sensor_noise() -> None:
+    positions = np.vstack([pass_positions(20.0, 60.0), pass_positions(120.0, -90.0)])
+    distance_m = np.hypot(*(positions - TARGET).T)
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        # Right radius, noisy sensor (0.05 leaves an rms residual like a misfit's).
+        n, e, f = readings(positions, rng, fitness_sigma=0.05, position_sigma_m=0.0)
+        right = fit(n, e, f, tuple(TARGET + 50.0))
+        assert check_radius(n, e, f, RADIUS_M, RADIUS_M, right, 0.01).misfit_f < 5.0
+        # A 350 m target read as a 250 m one: a tight fit far off, a large F.
+        f = fitness(distance_m, RADIUS_M, 350.0)
+        f = np.where(f > 0, np.clip(f + rng.normal(0, 0.02, f.shape), 1e-3, 1), 0.0)
+        wrong = fit(positions[:, 0], positions[:, 1], f, tuple(TARGET + 50.0))
+        assert wrong.sigma_m < 15.0 and math.dist((wrong.north_m, wrong.east_m), TARGET) > 50.0
+        check = check_radius(positions[:, 0], positions[:, 1], f, RADIUS_M, RADIUS_M, wrong, 0.01)
+        assert check.misfit_f > 100.0
+        # The free fit finds both the size and the centre.
+        assert abs(check.radius_m - 350.0) < 20.0
+        assert math.dist((check.north_m, check.east_m), TARGET) < 15.0

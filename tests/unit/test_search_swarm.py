@@ -45,12 +45,14 @@ class PointMassFleet:
         targets: Sequence[tuple[float, float]],
         fitness_sigma: float = 0.0,
         seed: int = 0,
+        target_radius_m: float = 250.0,
     ) -> None:
         self.strategy = strategy
         # Entering from the bottom-left corner, spaced apart, as in the paper's Fig. 11.
         self.position = {v: np.array([-300.0 - 150.0 * i, -300.0]) for i, v in enumerate(vehicles)}
         self.targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
         self.fitness_sigma = fitness_sigma
+        self.target_radius_m = target_radius_m
         self.rng = np.random.default_rng(seed)
         self.now_s = 0.0
         self.events: list = []
@@ -58,7 +60,7 @@ class PointMassFleet:
     def fitness_at(self, p: np.ndarray) -> float:
         if self.targets.size == 0:
             return 0.0
-        f = float(fitness(np.hypot(*(self.targets - p).T), 250.0, 250.0).max())
+        f = float(fitness(np.hypot(*(self.targets - p).T), 250.0, self.target_radius_m).max())
         if f > 0.0 and self.fitness_sigma > 0.0:
             f = float(np.clip(f + self.rng.normal(0.0, self.fitness_sigma), 1e-3, 1.0))
         return f
@@ -413,3 +415,16 @@ def test_ground_given_up_as_out_of_reach_is_not_planned_again_and_the_search_end
         for w in planned
         if w.why in ("search", "sweep")
     )
+
+
+def test_a_target_of_another_radius_than_assumed_is_never_pinpointed_off_its_centre() -> None:
+    # A 350 m target read as the assumed 250 m one fits with a sigma of a few metres,
+    # about 110 m off: the old criterion pinpointed it there (112 m and 237 m off, as two
+    # targets). The fit with the radius free shows the model does not explain it.
+    f = fleet(fitness_sigma=0.02, target_radius_m=350.0)
+    f.run_until(lambda: f.now_s > 1200.0, 1200.0)
+    assert f.strategy.targets(), "the target was seen"
+    assert any(e.kind == "estimate" for e in f.events)
+    for event in f.events:
+        if isinstance(event, Pinpointed):
+            assert math.dist((event.north_m, event.east_m), PAPER_TARGET) < 15.0
