@@ -13,10 +13,17 @@ after ``retry_after_s``; failures are reported, never fatal. Item numbers in
 reached events index the mission the vehicle acknowledged last, so events
 that arrive while an upload is in flight still name the right point, and a
 point reached is never sent again.
+
+A watchdog on waypoint progress (:meth:`Dispatcher.watch`) gives up on the point a
+vehicle is flying to when it has come no nearer for ``stall_s`` seconds of its clock,
+or for ``alert_stall_s`` once its avoidance was alerted near the point (a point inside
+an obstacle keeps a vehicle circling it for ever): the point counts as passed, and the
+caller tells the strategy, which plans elsewhere.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Container
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -41,6 +48,44 @@ class Upload:
     waypoints: tuple[WaypointLike, ...]
 
 
+@dataclass(frozen=True)
+class WaypointAbandoned:
+    """The vehicle made no progress to the waypoint it was flying to: the GCS gave up on it.
+
+    Parameters
+    ----------
+    system_id : int
+        The vehicle.
+    north_m, east_m : float
+        The waypoint, metres.
+    closest_m : float
+        The nearest the vehicle came to it, metres.
+    stalled_s : float
+        Vehicle-clock seconds since it last came nearer.
+    reason : str
+        ``"no progress"`` or ``"avoidance alerts near it"``.
+    """
+
+    system_id: int
+    north_m: float
+    east_m: float
+    closest_m: float
+    stalled_s: float
+    reason: str
+
+
+@dataclass
+class _Progress:
+    """The watchdog's record of the point a vehicle is flying to."""
+
+    point: WaypointLike
+    closest_m: float
+    #: Distance at the last progress, and when (vehicle clock).
+    mark_m: float
+    mark_s: float
+    alerted_near: bool = False
+
+
 @dataclass
 class _Vehicle:
     #: The plan as the vehicle acknowledged it: its item numbers index this.
@@ -52,6 +97,7 @@ class _Vehicle:
     passed: dict[int, WaypointLike] = field(default_factory=dict)
     sent: dict[int, WaypointLike] = field(default_factory=dict)
     failures: int = 0
+    progress: _Progress | None = None
 
     def strip_passed(self, plan: tuple[WaypointLike, ...]) -> tuple[WaypointLike, ...]:
         """Drop the leading points of ``plan`` up to the last one already reached."""
@@ -66,10 +112,33 @@ class Dispatcher:
     ----------
     retry_after_s : float
         Delay before re-sending a plan whose upload failed, seconds.
+    stall_s : float
+        Give up on a waypoint the vehicle has come no nearer to (by `progress_m`) for
+        this long, vehicle-clock seconds; long enough for a U-turn (45 s at the
+        vehicle's turn-rate limit) and an ordinary avoidance manoeuvre.
+    alert_stall_s : float
+        The same once the vehicle's avoidance was alerted within `alert_near_m` of the
+        point since its last progress.
+    progress_m : float
+        Coming this much nearer than at the last progress counts as progress, metres.
+    alert_near_m : float
+        An avoidance alert this near the point counts, metres.
     """
 
-    def __init__(self, retry_after_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        retry_after_s: float = 1.0,
+        *,
+        stall_s: float = 120.0,
+        alert_stall_s: float = 60.0,
+        progress_m: float = 50.0,
+        alert_near_m: float = 1000.0,
+    ) -> None:
         self.retry_after_s = retry_after_s
+        self.stall_s = stall_s
+        self.alert_stall_s = alert_stall_s
+        self.progress_m = progress_m
+        self.alert_near_m = alert_near_m
         self._vehicles: dict[int, _Vehicle] = {}
 
     def held(self, system_id: int) -> tuple[WaypointLike, ...]:
@@ -124,6 +193,57 @@ class Dispatcher:
         vehicle.mission = ()
         if vehicle.in_flight is None:
             vehicle.waiting = newest
+
+    def watch(
+        self, system_id: int, north_m: float, east_m: float, alerted: bool, time_s: float
+    ) -> tuple[WaypointLike, WaypointAbandoned] | None:
+        """Check the vehicle's progress to the point it is flying to; give up if it stalled.
+
+        Parameters
+        ----------
+        system_id : int
+            The vehicle.
+        north_m, east_m : float
+            Its position, metres.
+        alerted : bool
+            Whether its avoidance is alerted now.
+        time_s : float
+            Its clock, seconds.
+
+        Returns
+        -------
+        (point, WaypointAbandoned) or None
+            The point given up (from now on it counts as passed) and the record, or None.
+        """
+        vehicle = self._vehicle(system_id)
+        held = vehicle.strip_passed(vehicle.mission)
+        if not held:
+            vehicle.progress = None
+            return None
+        point = held[0]
+        distance_m = math.hypot(point.north_m - north_m, point.east_m - east_m)
+        progress = vehicle.progress
+        if progress is None or progress.point is not point:
+            vehicle.progress = _Progress(point, distance_m, distance_m, time_s)
+            return None
+        progress.closest_m = min(progress.closest_m, distance_m)
+        if distance_m < progress.mark_m - self.progress_m:
+            progress.mark_m, progress.mark_s = distance_m, time_s
+            progress.alerted_near = False
+        if alerted and distance_m <= self.alert_near_m:
+            progress.alerted_near = True
+        stalled_s = time_s - progress.mark_s
+        if stalled_s >= self.stall_s:
+            reason = "no progress"
+        elif progress.alerted_near and stalled_s >= self.alert_stall_s:
+            reason = "avoidance alerts near it"
+        else:
+            return None
+        vehicle.passed[id(point)] = point
+        vehicle.progress = None
+        return point, WaypointAbandoned(
+            system_id, point.north_m, point.east_m, progress.closest_m, stalled_s, reason
+        )
 
     # -- the mission client's side ----------------------------------------------
     def take_uploads(self, now_s: float, reachable: Container[int]) -> list[Upload]:

@@ -196,6 +196,7 @@ class GroundStation(Node):
                             UploadFailed(sid, event.result.name, len(event.items)),
                         )
         t = self.sim_time_s
+        self._watch_progress(t)
         for sid in self.fleet.online():
             if sid in self.clients:
                 plan = self.strategy.next_waypoints(sid, t, self.lookahead)
@@ -242,6 +243,23 @@ class GroundStation(Node):
             point = self.dispatcher.reached(event.system_id, event.seq)
             if isinstance(point, Waypoint):
                 self.strategy.waypoint_reached(event.system_id, point, t)
+
+    def _watch_progress(self, t: float) -> None:
+        # Give up on waypoints a vehicle makes no progress to, and tell the strategy.
+        for sid in self.fleet.online():
+            view = self.fleet.vehicles[sid]
+            if sid not in self.clients or view.north_m is None or view.east_m is None:
+                continue
+            alerted = view.port_alert or view.starboard_alert
+            given_up = self.dispatcher.watch(
+                sid, view.north_m, view.east_m, alerted, view.time_s or 0.0
+            )
+            if given_up is None:
+                continue
+            point, record = given_up
+            self._log(t, record)
+            if isinstance(point, Waypoint):
+                self.strategy.waypoint_unreachable(sid, point, t)
 
     def _upload(self, sid: int, waypoints: tuple[Any, ...], now_s: float) -> None:
         origin = self.plan.origin

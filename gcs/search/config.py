@@ -84,6 +84,11 @@ class SearchConfig:
         that noise-free readings do not claim a zero error.
     pinpoint : PinpointCriterion
         When an estimate counts as pinpointed.
+    sweep_leg_m : float
+        Least distance from the end of a vehicle's plan to the next sweep point (ground the
+        pattern left unseen), metres: twice the Puma's turning radius at trim (42 m/s at
+        the 0.07 rad/s turn-rate limit, 600 m), so the point is outside both turning
+        circles whatever the heading it arrives with.
     role_handover_s : float
         Mission seconds a vehicle must stay lost (after the link watchdog's 3 s) before
         its role and search points move to others; one heard again sooner keeps them.
@@ -102,6 +107,7 @@ class SearchConfig:
     detection_fitness: float = 0.0
     fitness_noise_floor: float = 0.01
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
+    sweep_leg_m: float = 1200.0
     role_handover_s: float = 10.0
 
     def __post_init__(self) -> None:

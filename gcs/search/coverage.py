@@ -66,6 +66,13 @@ class CellRaster:
         de = self._east_m[None, :] - east_m
         return np.asarray(dn * dn + de * de <= radius_m * radius_m)
 
+    def cell_of(self, north_m: float, east_m: float) -> tuple[int, int]:
+        """(row, column) of the cell holding a point, clipped to the raster."""
+        rows, cols = self.counts.shape
+        row = math.floor((north_m - self._north_lo_m) / self._cell_north_m)
+        col = math.floor((east_m - self._east_lo_m) / self._cell_east_m)
+        return min(max(row, 0), rows - 1), min(max(col, 0), cols - 1)
+
     def centres_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Cell centres, (north_m, east_m) each raster-shaped."""
         north_m, east_m = np.meshgrid(self._north_m, self._east_m, indexing="ij")
@@ -202,12 +209,14 @@ class Coverage:
         north_m: float,
         east_m: float,
         claimed: Sequence[tuple[float, float]] = (),
+        min_distance_m: float = 0.0,
     ) -> tuple[float, float] | None:
-        """The unsettled cell centre nearest a point, or None when the area is covered.
+        """The nearest unsettled cell centre at least `min_distance_m` from a point.
 
-        Cells within the scan radius of a `claimed` point (one a vehicle is already
-        headed for, whose reading there will scan them) are passed over, unless nothing
-        else is left.
+        If every unsettled cell is nearer than that, the farthest one. Cells within the
+        scan radius of a `claimed` point (one a vehicle is already headed for, whose
+        reading there will scan them) are passed over, unless nothing else is left.
+        None when the area is covered.
         """
         if self.complete():
             return None
@@ -219,8 +228,17 @@ class Coverage:
             open_cells = free
         cell_north_m, cell_east_m = self._scanned.centres_m()
         d2 = (cell_north_m - north_m) ** 2 + (cell_east_m - east_m) ** 2
-        index = int(np.argmin(np.where(open_cells, d2, np.inf)))
+        far_enough = open_cells & (d2 >= min_distance_m**2)
+        if far_enough.any():
+            index = int(np.argmin(np.where(far_enough, d2, np.inf)))
+        else:
+            index = int(np.argmax(np.where(open_cells, d2, -np.inf)))
         return float(cell_north_m.flat[index]), float(cell_east_m.flat[index])
+
+    def settled_at(self, north_m: float, east_m: float) -> bool:
+        """Whether the cell holding a point of the area is scanned or given up."""
+        row, col = self._scanned.cell_of(north_m, east_m)
+        return bool(self._scanned.counts[row, col] > 0 or self._given_up.counts[row, col] > 0)
 
     def searched_codes(self) -> NDArray[np.bool_]:
         """Per chromosome code (flat index), whether a reading was taken within the taboo radius."""

@@ -66,9 +66,7 @@ class SearchStrategy(Protocol):
         """The vehicle reports it reached one of the waypoints it was given."""
         ...
 
-    def waypoint_unreachable(
-        self, vehicle_id: int, waypoint: Waypoint, now_s: float, closest_m: float
-    ) -> None:
+    def waypoint_unreachable(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
         """The ground station gave up on a waypoint the vehicle made no progress to."""
         ...
 
@@ -198,14 +196,14 @@ class SwarmSearch:
         while self._consume_head(vehicle_id, now_s) != waypoint:
             pass
 
-    def waypoint_unreachable(
-        self, vehicle_id: int, waypoint: Waypoint, now_s: float, closest_m: float
-    ) -> None:
+    def waypoint_unreachable(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
         """Drop a waypoint the vehicle could not get to (and any planned before it).
 
-        A search or sweep point's ground counts as out of reach: the cells within
-        `closest_m` (the nearest the vehicle came, at least a scan radius) of it are given
-        up and its grid points tabooed, so the search plans elsewhere and can still end.
+        A search or sweep point's ground counts as out of reach: the cells within the scan
+        radius of it are given up and its grid points tabooed, so the search plans
+        elsewhere and can still end. No more than that: a point can be missed for reasons
+        other than an obstacle (inside the vehicle's turning circle), and ground farther
+        out that is out of reach too is given up by the next points sent there.
         """
         plan = self._plans.get(vehicle_id, deque())
         if waypoint not in plan:
@@ -214,8 +212,17 @@ class SwarmSearch:
             pass
         if waypoint.why in (SEARCH, SWEEP):
             self._coverage.mark_unreachable(
-                waypoint.north_m, waypoint.east_m, max(closest_m, self._coverage.scan_radius_m)
+                waypoint.north_m, waypoint.east_m, self._coverage.scan_radius_m
             )
+            # Sweep points planned into the ground just given up are moot.
+            for v in self._alive:
+                plan_v = self._plans[v]
+                if any(
+                    w.why == SWEEP and self._coverage.settled_at(w.north_m, w.east_m)
+                    for w in plan_v
+                ):
+                    self._clear_plan(v)
+                    self._replan.add(v)
             if self._coverage.complete():
                 self._note_exhaustion(now_s)
         self._replan.add(vehicle_id)
@@ -460,12 +467,13 @@ class SwarmSearch:
         point = self._pattern.next_point(vehicle_id, *start)
         if point is not None:
             return [Waypoint(point[0], point[1], acceptance_m, SEARCH)]
-        # The pattern has nothing left: sweep the nearest ground no reading has seen,
+        # The pattern has nothing left: sweep the nearest ground no reading has seen at
+        # least a leg's length away (a point nearer may lie inside the turning circle),
         # passing over what this or another vehicle is already headed for.
         claimed = [
             (w.north_m, w.east_m) for v in self._alive for w in self._plans[v] if w.why == SWEEP
         ]
-        point = self._coverage.nearest_unsearched(*start, claimed)
+        point = self._coverage.nearest_unsearched(*start, claimed, self._config.sweep_leg_m)
         if point is not None:
             return [Waypoint(point[0], point[1], acceptance_m, SWEEP)]
         if not self._area_searched():

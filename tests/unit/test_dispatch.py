@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import pytest
 
 from gcs.dispatch import Dispatcher
 
@@ -125,3 +128,47 @@ def test_a_rebooted_vehicle_is_sent_its_plan_again() -> None:
     assert d.reached(1, 0) is None
     (upload,) = d.take_uploads(0.3, ALL)
     assert upload.waypoints == (a, b)
+
+
+def held_plan(d: Dispatcher, *points: Point) -> None:
+    d.want(1, points)
+    d.take_uploads(0.0, ALL)
+    d.upload_done(1, ok=True, now_s=0.0)
+
+
+def test_the_watchdog_gives_up_on_a_waypoint_the_vehicle_comes_no_nearer_to() -> None:
+    d = Dispatcher()
+    a, b = Point(5000.0), Point(9000.0)
+    held_plan(d, a, b)
+    # Circling 1000 m from the point: no progress for 120 s of the vehicle's clock.
+    for t in range(0, 120, 5):
+        angle = t / 10.0
+        north, east = 5000.0 + 1000.0 * math.cos(angle), 1000.0 * math.sin(angle)
+        assert d.watch(1, north, east, alerted=False, time_s=float(t)) is None
+    point, record = d.watch(1, 4000.0, 0.0, alerted=False, time_s=120.0)
+    assert point is a and record.reason == "no progress"
+    assert record.closest_m == pytest.approx(1000.0, abs=1.0) and record.stalled_s == 120.0
+    # The point counts as passed: the vehicle is watched on its next one.
+    assert d.held(1) == (b,)
+    assert d.watch(1, 4000.0, 0.0, alerted=False, time_s=121.0) is None
+
+
+def test_the_watchdog_leaves_a_vehicle_alone_while_it_closes_in() -> None:
+    d = Dispatcher()
+    a = Point(20_000.0)
+    held_plan(d, a)
+    for t in range(0, 400):
+        # 42 m/s straight at it, with a 45 s U-turn-like stall at the start.
+        north = 0.0 if t < 45 else 42.0 * (t - 45)
+        assert d.watch(1, north, 0.0, alerted=False, time_s=float(t)) is None
+
+
+def test_avoidance_alerts_near_the_point_give_up_sooner() -> None:
+    d = Dispatcher()
+    a = Point(1000.0)
+    held_plan(d, a)
+    assert d.watch(1, 0.0, 0.0, alerted=False, time_s=0.0) is None
+    assert d.watch(1, 600.0, 0.0, alerted=True, time_s=10.0) is None
+    assert d.watch(1, 600.0, 100.0, alerted=False, time_s=69.0) is None
+    point, record = d.watch(1, 620.0, 0.0, alerted=False, time_s=70.0)
+    assert point is a and record.reason == "avoidance alerts near it"

@@ -402,7 +402,7 @@ def test_ground_given_up_as_out_of_reach_is_not_planned_again_and_the_search_end
     f = fleet(targets=())
     f.run_until(lambda: f.now_s > 60.0, 100.0)
     given_up = f.strategy.next_waypoints(1, f.now_s, 2)[0]
-    f.strategy.waypoint_unreachable(1, given_up, f.now_s, 400.0)
+    f.strategy.waypoint_unreachable(1, given_up, f.now_s)
     assert 1 in f.strategy.replan_needed()
     planned = []
     while not f.strategy.done() and f.now_s < 3600.0:

@@ -73,3 +73,33 @@ def test_another_gcs_downloading_a_vehicles_mission_sees_the_plan_the_station_se
         abs(gn - sn) < 0.05 and abs(ge - se) < 0.05
         for (gn, ge), (sn, se) in zip(got, sent[len(sent) - len(got) :], strict=True)
     ), (got, sent)
+
+
+GRID_POINT_IN_OBSTACLE = """
+name: grid-point-in-obstacle
+origin: {lat: 55.8721, lon: -4.2882}
+altitude_m: 1228.65
+area: {north_m: [0, 2000], east_m: [0, 2000]}
+swarm: {size: 1, entry: {north_m: -300, east_m: -300}}
+search: {strategy: paper, bits_per_axis: 1, pinpointers: 1, time_limit_s: 1800, seed: 1}
+world:
+  obstacles:
+    - {north_m: 1500, east_m: 1500, radius_m: 200}
+"""
+
+
+def test_a_waypoint_inside_an_obstacle_is_given_up_and_the_search_goes_on(tmp_path: Path) -> None:
+    # Grid point (1500, 1500) lies at the obstacle's centre: the vehicle cannot get within
+    # its acceptance radius and, without a watchdog, circled it until the time limit.
+    path = tmp_path / "mission.yaml"
+    path.write_text(GRID_POINT_IN_OBSTACLE)
+    outcome = run_lockstep(load_mission(path), tmp_path / "run", plot=False)
+    events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").open()]
+    abandoned = [e for e in events if e["kind"] == "WaypointAbandoned"]
+    assert abandoned[0]["north_m"] == abandoned[0]["east_m"] == 1500.0
+    assert abandoned[0]["reason"] == "avoidance alerts near it"
+    assert outcome.report["end_reason"] == "complete"
+    assert outcome.report["sim_time_s"] < 1500.0
+    # Nothing but the obstacle's inside is left unseen.
+    assert outcome.report["coverage_fraction"] > 0.98
+    assert outcome.truth["min_obstacle_clearance_m"]["1"] > 0.0
