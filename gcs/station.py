@@ -51,6 +51,9 @@ EventSink = Callable[[float, Any], None]
 #: should have spoken; who has not is handed to the strategy as lost.
 ROLL_CALL_S = 10.0
 
+#: Vehicle-clock seconds between two checks of a vehicle's progress to its waypoint.
+WATCH_PERIOD_S = 1.0
+
 #: Telemetry the search needs, and nothing else: for fast headless runs the
 #: station asks each vehicle (SET_MESSAGE_INTERVAL) to stop the other streams.
 #: Hz; 0 stops a stream. PRIMARY_SENSOR (with its position) keeps its 5 Hz.
@@ -148,6 +151,7 @@ class GroundStation(Node):
         self.end_sim_time_s: float | None = None
         self._next_process_s: float | None = None
         self._roll_call_s: float | None = None
+        self._watched_s: dict[int, float] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def get_timer(self) -> float | None:
@@ -246,14 +250,17 @@ class GroundStation(Node):
 
     def _watch_progress(self, t: float) -> None:
         # Give up on waypoints a vehicle makes no progress to, and tell the strategy.
+        # Once per second of a vehicle's clock is plenty (positions come at 1 Hz).
         for sid in self.fleet.online():
             view = self.fleet.vehicles[sid]
             if sid not in self.clients or view.north_m is None or view.east_m is None:
                 continue
+            time_s = view.time_s or 0.0
+            if time_s < self._watched_s.get(sid, -math.inf) + WATCH_PERIOD_S:
+                continue
+            self._watched_s[sid] = time_s
             alerted = view.port_alert or view.starboard_alert
-            given_up = self.dispatcher.watch(
-                sid, view.north_m, view.east_m, alerted, view.time_s or 0.0
-            )
+            given_up = self.dispatcher.watch(sid, view.north_m, view.east_m, alerted, time_s)
             if given_up is None:
                 continue
             point, record = given_up

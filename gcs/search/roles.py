@@ -78,6 +78,8 @@ class HandoverDelay:
 
     def due(self, now_s: float) -> list[int]:
         """Vehicles silent for the whole delay by `now_s`, lowest id first; they are forgotten."""
+        if not self._silent_since_s:
+            return []
         due = sorted(
             v for v, since_s in self._silent_since_s.items() if now_s - since_s >= self.delay_s
         )
