@@ -284,5 +284,5 @@ class TabooList:
         return bool(self.tabooed()[code])
 
     def exhausted(self) -> bool:
-        """Whether no untabooed grid point is left: the area counts as fully searched."""
+        """Whether no untabooed grid point is left: the pattern has nothing left to generate."""
         return bool(self.tabooed().all())

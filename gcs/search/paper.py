@@ -17,7 +17,8 @@ class TabooEvolutionarySearch:
     bit flips with probability 0.5, so any of the 8 bits may change); a candidate whose
     grid point is within the taboo radius of a point already generated or already
     searched is rejected and regenerated from the same parent. When no untabooed grid
-    point is left the pattern is exhausted: the area counts as fully searched.
+    point is left the pattern is exhausted (the area is fully searched only once the
+    coverage raster says so, see :class:`~gcs.search.coverage.Coverage`).
 
     Parameters
     ----------

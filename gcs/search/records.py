@@ -159,7 +159,7 @@ class EnteredArea(_Event):
 
 @dataclass(frozen=True)
 class AreaExhausted(_Event):
-    """The search pattern has no point left to search: the area counts as fully searched."""
+    """The area is fully searched: every cell seen or out of reach, the pattern done."""
 
     kind: ClassVar[str] = "area_exhausted"
     now_s: float

@@ -299,7 +299,7 @@ class SwarmSearch:
         return self._coverage.fraction()
 
     def done(self) -> bool:
-        """Every known target pinpointed and the area fully searched."""
+        """Every known target pinpointed and the area fully searched (its ground covered)."""
         return (
             self._active is None
             and not self._todo
