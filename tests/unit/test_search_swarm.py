@@ -375,15 +375,24 @@ def test_events_are_json_records_with_a_kind() -> None:
 # --- when the search is complete ---------------------------------------------------------
 
 
-@pytest.mark.parametrize("strategy", ["paper", "random", "lawnmower"])
+@pytest.mark.parametrize(
+    ("strategy", "bits_per_axis", "taboo_radius_m"),
+    [("paper", 1, 200.0), ("random", 1, 200.0), ("lawnmower", 1, 200.0), ("paper", 4, 3000.0)],
+)
 def test_a_grid_too_coarse_for_the_sensor_ends_only_once_its_ground_is_covered(
-    strategy: str,
+    strategy: str, bits_per_axis: int, taboo_radius_m: float
 ) -> None:
-    # One bit per axis: four grid points 2000 m apart. Flying them leaves most of the
-    # area unseen, the corner target among it; the old test ("no grid point left")
-    # ended the search complete at about a third of the area.
+    # One bit per axis: four grid points 2000 m apart; or a 3000 m taboo radius that rules
+    # out most grid points after a few readings. Either leaves most of the area unseen,
+    # the corner target among it; the old test ("no grid point left") ended the search
+    # complete at about a third of the area.
     coarse = SearchConfig(
-        area=AREA, vehicle_ids=(1, 2, 3, 4), strategy=strategy, seed=1, bits_per_axis=1
+        area=AREA,
+        vehicle_ids=(1, 2, 3, 4),
+        strategy=strategy,
+        seed=1,
+        bits_per_axis=bits_per_axis,
+        taboo_radius_m=taboo_radius_m,
     )
     corner = (200.0, 3800.0)
     f = PointMassFleet(

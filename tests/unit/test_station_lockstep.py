@@ -103,3 +103,6 @@ def test_a_waypoint_inside_an_obstacle_is_given_up_and_the_search_goes_on(tmp_pa
     # Nothing but the obstacle's inside is left unseen.
     assert outcome.report["coverage_fraction"] > 0.98
     assert outcome.truth["min_obstacle_clearance_m"]["1"] > 0.0
+    # The end is stamped no earlier than anything it followed from.
+    (ended,) = [e for e in events if e["kind"] == "MissionEnded"]
+    assert ended["t_s"] >= max(e["t_s"] for e in events)
