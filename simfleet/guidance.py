@@ -24,7 +24,7 @@ from geometry.angles import wrap_pi_one
 from geometry.compiled import kernel, ufunc
 
 _F64_4 = "float64(float64, float64, float64, float64)"
-_F64_5 = "float64(float64, float64, float64, float64, float64)"
+_F64_6 = "float64(float64, float64, float64, float64, float64, float64)"
 
 
 @dataclass(frozen=True)
@@ -110,9 +110,7 @@ def _reachable_los(
 
 
 reachable_los_kernel = kernel(_reachable_los)
-_reachable_los_ufunc = ufunc(
-    "float64(float64, float64, float64, float64, float64, float64)", _reachable_los
-)
+_reachable_los_ufunc = ufunc(_F64_6, _reachable_los)
 
 
 def within_acceptance(
@@ -149,29 +147,42 @@ def orbit_heading_rad(
     centre_north_m: ArrayLike,
     centre_east_m: ArrayLike,
     radius_m: ArrayLike,
+    lag_m: ArrayLike = 0.0,
 ) -> NDArray[np.float64]:
     """Heading that converges on a clockwise circle around the centre (a vector field).
 
     On the circle the command is the tangent; outside it turns up to 90 deg
     inward, inside up to 90 deg outward, blending over about half a radius.
+    `lag_m` is the distance flown in the heading filter's lag time (speed x
+    lag, metres): the command leads by ``lag_m / radius_m`` rad, the filter's
+    steady lag on the circle, so the vehicle settles on the circle (without
+    it, 59 m outside at trim speed and a 3 s filter, whatever the radius).
     """
-    return np.asarray(_orbit_ufunc(north_m, east_m, centre_north_m, centre_east_m, radius_m))
+    return np.asarray(_orbit_ufunc(north_m, east_m, centre_north_m, centre_east_m, radius_m, lag_m))
 
 
 def _orbit(
-    north_m: float, east_m: float, centre_north_m: float, centre_east_m: float, radius_m: float
+    north_m: float,
+    east_m: float,
+    centre_north_m: float,
+    centre_east_m: float,
+    radius_m: float,
+    lag_m: float,
 ) -> float:
     d_north = north_m - centre_north_m
     d_east = east_m - centre_east_m
     bearing_from_centre = math.atan2(d_east, d_north)
     distance = math.hypot(d_north, d_east)
     return wrap_pi_one(
-        bearing_from_centre + 0.5 * math.pi + math.atan(2.0 * (distance - radius_m) / radius_m)
+        bearing_from_centre
+        + 0.5 * math.pi
+        + math.atan(2.0 * (distance - radius_m) / radius_m)
+        + lag_m / radius_m
     )
 
 
 orbit_kernel = kernel(_orbit)
-_orbit_ufunc = ufunc(_F64_5, _orbit)
+_orbit_ufunc = ufunc(_F64_6, _orbit)
 
 
 @dataclass(frozen=True)

@@ -468,8 +468,14 @@ def _fly_rows(
             elif side != 0.0:
                 command = filtered
             elif orbiting[i]:
+                # The filter lags a steady turn by control_dt_s / gain seconds.
                 command = orbit_kernel(
-                    north, east, target_north_m[i], target_east_m[i], orbit_radius_m[i]
+                    north,
+                    east,
+                    target_north_m[i],
+                    target_east_m[i],
+                    orbit_radius_m[i],
+                    speed_mps * control_dt_s / filter_gain[i],
                 )
             else:
                 rate_limit_radps = filter_max_step_rad[i] / control_dt_s

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -271,6 +272,22 @@ def test_waypoint_events_in_order_then_orbit_the_last_waypoint(dm) -> None:
     late = slice(len(distances) // 2, None)
     assert np.mean(distances[late]) == pytest.approx(VehicleConfig().orbit_radius_m, rel=0.1)
     assert np.min(speeds) > 41.0
+
+
+@pytest.mark.parametrize("radius_m", [800.0, 1500.0])
+def test_orbit_settles_on_its_radius_not_outside_it(dm, radius_m: float) -> None:
+    # The heading filter lags a steady turn; without a lead the circle settled 59 m wide
+    # (859 m for 800 m) at any radius.
+    config = replace(VehicleConfig(), orbit_radius_m=radius_m)
+    fleet = Fleet(dm, World(), [StartPose(0.0, 0.0, ALT_M, 0.0)], config, np.random.default_rng(1))
+    run(fleet, 500.0)
+    distances = []
+    for _ in range(round(200.0 / fleet.control_dt_s)):
+        fleet.step()
+        t = fleet.telemetry(0)
+        distances.append(math.hypot(t.north_m, t.east_m))
+    assert np.mean(distances) == pytest.approx(radius_m, abs=5.0)
+    assert np.ptp(distances) < 5.0
 
 
 def test_replacing_the_route_turns_to_the_new_current_item(dm) -> None:
