@@ -174,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument(
         "--ids",
         metavar="LIST",
-        help="host only these system ids, e.g. 4 or 1,2,3 (a fleet split over processes)",
+        help="host only these ids of the swarm (1..N), e.g. 4 or 1,2,3 (a fleet over processes)",
     )
     up.add_argument("--truth-out", metavar="FILE", help="write truth.json here on exit")
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
@@ -191,8 +191,6 @@ def _up(args: argparse.Namespace) -> int:
         raise UsageError(f"--n: must be between 1 and 250, got {args.n}")
     if not args.speedup > 0:
         raise UsageError(f"--speedup: must be positive, got {args.speedup}")
-    if not 0 < args.base_port <= 65535 - (args.n or mission.swarm.size):
-        raise UsageError(f"--base-port: out of range: {args.base_port}")
     outputs = []
     for text in args.out or ["127.0.0.1:14550"]:
         try:
@@ -207,8 +205,15 @@ def _up(args: argparse.Namespace) -> int:
             raise UsageError(
                 f"--ids: expected a comma-separated list of ids, got {args.ids!r}"
             ) from None
-        if not all(1 <= i <= 250 for i in ids):
-            raise UsageError(f"--ids: ids must be between 1 and 250, got {args.ids!r}")
+        size = args.n or mission.swarm.size
+        if not all(1 <= i <= size for i in ids):
+            raise UsageError(
+                f"--ids: ids must be between 1 and the swarm size {size} "
+                f"(--n, default the mission's swarm.size), got {args.ids!r}"
+            )
+    highest_id = max(ids) if ids else args.n or mission.swarm.size
+    if not 0 < args.base_port <= 65535 - highest_id:
+        raise UsageError(f"--base-port: out of range: {args.base_port}")
     host = FleetHost(mission, args.n, args.seed, ids)
     options = UpOptions(
         speedup=args.speedup,

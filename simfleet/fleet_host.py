@@ -67,7 +67,8 @@ class FleetHost:
             for i, s in enumerate(ids)
         ]
         self._obstacles = world_of(mission, self.seed).obstacles
-        self._clearance_m = np.full((n, len(self._obstacles.radius_m)), np.inf)
+        # One row per hosted vehicle: a process may host a few ids of a bigger swarm.
+        self._clearance_m = np.full((len(ids), len(self._obstacles.radius_m)), np.inf)
         self._record_clearance()
 
     @property

@@ -110,19 +110,29 @@ class FleetProcess:
         outs: Iterable[str] | None = None,
         extra: Sequence[str] = (),
         timeout_s: float = 30.0,
+        ids: Sequence[int] | None = None,
     ) -> FleetProcess:
-        """Start the fleet on free ports and wait until every vehicle's endpoint is printed."""
+        """Start the fleet on free ports and wait until every vehicle's endpoint is printed.
+
+        With ``ids`` the process hosts only those system ids of the mission's swarm
+        (``--ids``, no ``--n``), as one part of a fleet split over processes.
+        """
         out_args: list[str] = []
         # By default telemetry goes to a port nobody listens on, never to 14550.
         for out in outs if outs is not None else [f"{LOOPBACK}:{free_udp_port()}"]:
             out_args += ["--out", out]
+        if ids is None:
+            size_args, hosted, highest = ["--n", str(n)], n, n
+        else:
+            size_args = ["--ids", ",".join(str(i) for i in ids)]
+            hosted, highest = len(ids), max(ids)
         for _attempt in range(5):
-            base = free_port_block(n, LOOPBACK)
+            base = free_port_block(highest, LOOPBACK)
             args = [
-                "--mission", str(mission), "--n", str(n), "--speedup", f"{speedup:g}",
+                "--mission", str(mission), *size_args, "--speedup", f"{speedup:g}",
                 "--base-port", str(base), "--bind", LOOPBACK, *out_args, *extra,
             ]  # fmt: skip
-            self = cls.launch(args, n)
+            self = cls.launch(args, hosted)
             self.base_port = base
             try:
                 self.wait_for_endpoints(timeout_s)

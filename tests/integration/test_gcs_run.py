@@ -98,10 +98,8 @@ def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: P
     )  # fmt: skip
     main = lone = None
     try:
-        main = FleetProcess.start(
-            mission, n=3, speedup=SPEEDUP, outs=[out], extra=["--ids", "1,2,3"]
-        )
-        lone = FleetProcess.start(mission, n=1, speedup=SPEEDUP, outs=[out], extra=["--ids", "4"])
+        main = FleetProcess.start(mission, ids=[1, 2, 3], speedup=SPEEDUP, outs=[out])
+        lone = FleetProcess.start(mission, ids=[4], speedup=SPEEDUP, outs=[out])
         # Let the search run (about 60 s of mission time), then stop vehicle 4 for good.
         time.sleep(60.0 / SPEEDUP + 4.0)
         assert lone.stop(signal.SIGTERM) == 0

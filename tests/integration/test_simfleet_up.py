@@ -25,6 +25,7 @@ from geometry.frames import GeoOrigin
 from protocol.dialect_module import mavlink
 from tests.fleet_process import (
     LOOPBACK,
+    NEAR_TARGET_MISSION,
     FleetProcess,
     Link,
     free_udp_port,
@@ -317,6 +318,7 @@ def own_processes(
 ) -> Iterator[tuple[Path, dict[str, FleetProcess]]]:
     folder = tmp_path_factory.mktemp("own")
     good = write_mission(folder)
+    four = write_mission(folder, NEAR_TARGET_MISSION.replace("size: 2", "size: 4"), "four.yaml")
     bad = write_mission(folder, "name: x\nswarm: {size: 2}\nbogus_key: 1\n", "bad.yaml")
     taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     taken.bind((LOOPBACK, 0))
@@ -327,6 +329,7 @@ def own_processes(
         "port in use": ["--mission", str(good), "--n", "1", "--base-port", str(base),
                         "--out", sink],
         "bad --out": ["--mission", str(good), "--out", "nowhere"],
+        "--ids outside the swarm": ["--mission", str(good), "--ids", "1,3"],
     }  # fmt: skip
     procs = {name: FleetProcess.launch(args) for name, args in cases.items()}
     try:
@@ -334,6 +337,11 @@ def own_processes(
             truth = folder / f"truth-{int(sig)}.json"
             procs[f"signal {int(sig)}"] = FleetProcess.start(
                 good, n=2, speedup=5, extra=["--truth-out", str(truth)]
+            )
+        for ids in ((1, 2, 3), (4,)):
+            name = ",".join(map(str, ids))
+            procs[f"ids {name}"] = FleetProcess.start(
+                four, ids=ids, speedup=5, extra=["--truth-out", str(folder / f"truth-{name}.json")]
             )
         yield folder, procs
     finally:
@@ -365,11 +373,27 @@ def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
         assert data["sim_time_s"] > 0
 
 
+def test_a_fleet_split_by_ids_without_n_serves_and_writes_truth_for_its_own_vehicles(
+    own_processes: tuple[Path, dict[str, FleetProcess]],
+) -> None:
+    # The swarm (4) comes from the mission; each process hosts some of its ids.
+    folder, procs = own_processes
+    for name, hosted in (("1,2,3", {"1", "2", "3"}), ("4", {"4"})):
+        proc = procs[f"ids {name}"]
+        assert set(proc.endpoints) == {int(i) for i in hosted}
+        with Link(proc.port(max(proc.endpoints))) as link:
+            link.wait("GLOBAL_POSITION_INT", resend=link.hello)
+        assert proc.stop() == 0, proc.stderr
+        truth = json.loads((folder / f"truth-{name}.json").read_text())
+        assert set(truth["min_obstacle_clearance_m"]) == hosted
+        assert set(truth["obstacle_clearance_m"]) == hosted
+
+
 def test_usage_errors_are_one_line_and_exit_2(
     own_processes: tuple[Path, dict[str, FleetProcess]],
 ) -> None:
     _, procs = own_processes
-    for name in ("malformed mission", "port in use", "bad --out"):
+    for name in ("malformed mission", "port in use", "bad --out", "--ids outside the swarm"):
         proc = procs[name]
         rc = proc.proc.wait(30.0)
         proc.close()
@@ -381,3 +405,4 @@ def test_usage_errors_are_one_line_and_exit_2(
     assert "bogus_key" in procs["malformed mission"].stderr[0]
     assert "cannot open UDP" in procs["port in use"].stderr[0]
     assert "--out nowhere" in procs["bad --out"].stderr[0]
+    assert "--ids" in procs["--ids outside the swarm"].stderr[0]
