@@ -24,6 +24,19 @@ from geometry.frames import GeoOrigin
 
 STRATEGIES = ("paper", "lawnmower", "random")
 
+#: Waypoint acceptance radius and primary-sensor scan radius a vehicle accepts, metres
+#: (its ``WP_RADIUS_M`` and ``SCAN_RADIUS_M`` parameter ranges).
+ACCEPTANCE_RADIUS_RANGE_M = (10.0, 2000.0)
+SCAN_RADIUS_RANGE_M = (1.0, 2000.0)
+#: System ids 1..250 are vehicles; the ground station is 255.
+MAX_SWARM_SIZE = 250
+#: Highest flight altitude above the origin, metres: above any Puma's ceiling (and the
+#: linear model is trimmed at 1228.65 m).
+MAX_ALTITUDE_M = 6000.0
+#: How far from the origin a position flown or sent on the wire may lie, metres: the
+#: local tangent plane is accurate to centimetres over a few kilometres, not a continent.
+MAX_LOCAL_DISTANCE_M = 100_000.0
+
 T = TypeVar("T")
 
 
@@ -299,23 +312,67 @@ class _Reader:
             raise self.fail("name", f"must be a non-empty string, got {_kind(name)}")
         swarm = self.swarm(self.required(top, "swarm", ""))
         area = self.area(self.required(top, "area", ""))
+        origin = self.origin(self.required(top, "origin", ""))
+        waypoints = self.waypoints(top.get("waypoints") or {}, swarm)
+        self.on_the_globe(origin, area, swarm, waypoints)
         return Mission(
             source=self.source,
             name=name,
-            origin=self.origin(self.required(top, "origin", "")),
+            origin=origin,
             altitude_m=self.optional(
                 top,
                 "altitude_m",
                 "",
-                lambda v, k: self.number(v, k, minimum=0.0, exclusive=True),
+                lambda v, k: self.number(v, k, minimum=0.0, exclusive=True, maximum=MAX_ALTITUDE_M),
                 1228.65,
             ),
             area=area,
             swarm=swarm,
             search=self.search(top.get("search") or {}, swarm),
             world=self.world(top.get("world") or {}),
-            waypoints=self.waypoints(top.get("waypoints") or {}, swarm),
+            waypoints=waypoints,
         )
+
+    def on_the_globe(
+        self,
+        origin: GeoOrigin,
+        area: Area,
+        swarm: Swarm,
+        waypoints: Mapping[int, tuple[PointNE, ...]],
+    ) -> None:
+        """Every position the vehicles fly or report must be a latitude and longitude."""
+        points = [
+            ("area", area.north_m[0], area.east_m[0]),
+            ("area", area.north_m[1], area.east_m[1]),
+            ("area", area.north_m[0], area.east_m[1]),
+            ("area", area.north_m[1], area.east_m[0]),
+            ("swarm.entry", swarm.entry.north_m, swarm.entry.east_m),
+            (
+                "swarm.spacing_m",
+                swarm.entry.north_m,
+                swarm.entry.east_m + (swarm.size - 1) * swarm.spacing_m,
+            ),
+        ]
+        for sysid, route in waypoints.items():
+            points += [
+                (f"waypoints.{sysid}[{i}]", p.north_m, p.east_m) for i, p in enumerate(route)
+            ]
+        for key, north_m, east_m in points:
+            distance_m = math.hypot(north_m, east_m)
+            if distance_m > MAX_LOCAL_DISTANCE_M:
+                raise self.fail(
+                    key,
+                    f"({north_m:g}, {east_m:g}) m is {distance_m / 1000:.0f} km from the "
+                    f"origin, more than {MAX_LOCAL_DISTANCE_M / 1000:g} km (the local frame)",
+                )
+            lat, lon = origin.to_geodetic(north_m, east_m)
+            if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+                raise self.fail(
+                    key,
+                    f"({north_m:g}, {east_m:g}) m lies at latitude {lat:.4f}, longitude "
+                    f"{lon:.4f}, off the globe (the local frame does not wrap past the "
+                    "poles or +-180 deg)",
+                )
 
     def origin(self, value: Any) -> GeoOrigin:
         section = self.mapping(value, "origin", ("lat", "lon"))
@@ -338,7 +395,12 @@ class _Reader:
     def swarm(self, value: Any) -> Swarm:
         section = self.mapping(value, "swarm", ("size", "entry", "spacing_m"))
         return Swarm(
-            size=self.integer(self.required(section, "size", "swarm"), "swarm.size", minimum=1),
+            size=self.integer(
+                self.required(section, "size", "swarm"),
+                "swarm.size",
+                minimum=1,
+                maximum=MAX_SWARM_SIZE,
+            ),
             entry=self.point(self.required(section, "entry", "swarm"), "swarm.entry"),
             spacing_m=self.optional(
                 section,
@@ -368,6 +430,13 @@ class _Reader:
         def non_negative(v: Any, k: str) -> float:
             return self.number(v, k, minimum=0.0)
 
+        def within(limits: tuple[float, float]) -> Callable[[Any, str], float]:
+            return lambda v, k: self.number(v, k, minimum=limits[0], maximum=limits[1])
+
+        # One vehicle keeps searching while the others pinpoint (paper section 3), unless
+        # it is the only one: the search never puts more on a target.
+        most_pinpointers = max(1, swarm.size - 1)
+
         return SearchSpec(
             strategy=strategy,
             bits_per_axis=self.optional(
@@ -378,17 +447,21 @@ class _Reader:
                 4,
             ),
             taboo_radius_m=self.optional(section, "taboo_radius_m", key, non_negative, 200.0),
-            acceptance_radius_m=self.optional(section, "acceptance_radius_m", key, positive, 200.0),
+            acceptance_radius_m=self.optional(
+                section, "acceptance_radius_m", key, within(ACCEPTANCE_RADIUS_RANGE_M), 200.0
+            ),
             pinpointers=self.optional(
                 section,
                 "pinpointers",
                 key,
-                lambda v, k: self.integer(v, k, minimum=0, maximum=swarm.size),
-                min(3, swarm.size),
+                lambda v, k: self.integer(v, k, minimum=1, maximum=most_pinpointers),
+                min(3, most_pinpointers),
             ),
             time_limit_s=self.optional(section, "time_limit_s", key, positive, 3600.0),
             seed=self.optional(section, "seed", key, lambda v, k: self.integer(v, k, minimum=0), 1),
-            scan_radius_m=self.optional(section, "scan_radius_m", key, positive, 250.0),
+            scan_radius_m=self.optional(
+                section, "scan_radius_m", key, within(SCAN_RADIUS_RANGE_M), 250.0
+            ),
             target_radius_m=self.optional(section, "target_radius_m", key, positive, 250.0),
         )
 

@@ -26,6 +26,7 @@ from geometry.frames import GeoOrigin
 from protocol.commands import AutopilotInfo, CommandServer
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.heartbeat import HeartbeatEmitter
+from protocol.mission_file import ACCEPTANCE_RADIUS_RANGE_M, SCAN_RADIUS_RANGE_M
 from protocol.mission_items import MissionItem
 from protocol.mission_server import CurrentChanged, MissionCleared, MissionReplaced, MissionServer
 from protocol.node import Node
@@ -239,11 +240,11 @@ class MavlinkVehicle(Node):
                     description=f"{loop} loop {term}",
                 )
         settings: tuple[tuple[str, float, float, float, _ConfigChange], ...] = (
-            ("WP_RADIUS_M", config.acceptance_radius_m, 10.0, 2000.0,
+            ("WP_RADIUS_M", config.acceptance_radius_m, *ACCEPTANCE_RADIUS_RANGE_M,
              lambda c, v: dataclasses.replace(c, acceptance_radius_m=v)),
             ("PRX_RANGE_M", config.proximity_range_m, 0.0, 2000.0,
              lambda c, v: dataclasses.replace(c, proximity_range_m=v)),
-            ("SCAN_RADIUS_M", config.scan_radius_m, 1.0, 2000.0,
+            ("SCAN_RADIUS_M", config.scan_radius_m, *SCAN_RADIUS_RANGE_M,
              lambda c, v: dataclasses.replace(c, scan_radius_m=v)),
         )  # fmt: skip
         for name, value, low, high, change in settings:

@@ -61,7 +61,7 @@ def test_plan_holds_no_world(tmp_path: Path) -> None:
     [
         (("swarm: {size: 4,", "swarm: {colour: red, size: 4,"), "swarm.colour", "unknown key"),
         (("name: t", "name: t\nspeed: 3"), "speed", "unknown key"),
-        (("size: 4", "size: 0"), "swarm.size", "must be >= 1"),
+        (("size: 4", "size: 0"), "swarm.size", "between 1 and 250"),
         (("size: 4", "size: four"), "swarm.size", "must be an integer"),
         (("radius_m: 250", "radius_m: -1"), "world.targets[0].radius_m", "must be > 0"),
         (("east_m: [0, 3000]", "east_m: [3000, 3000]"), "area.east_m", "empty"),
@@ -73,7 +73,28 @@ def test_plan_holds_no_world(tmp_path: Path) -> None:
         ),
         (("1: [", "7: ["), "waypoints.7", "between 1 and 4"),
         (("name: t", "name: t\nsearch: {strategy: greedy}"), "search.strategy", "one of"),
-        (("name: t", "name: t\nsearch: {pinpointers: 5}"), "search.pinpointers", "between 0 and 4"),
+        (("name: t", "name: t\nsearch: {pinpointers: 5}"), "search.pinpointers", "between 1 and 3"),
+        # Values the vehicles or the search cannot take (they crashed a run with a traceback).
+        (("name: t", "name: t\nsearch: {pinpointers: 0}"), "search.pinpointers", "between 1 and 3"),
+        (("name: t", "name: t\nsearch: {pinpointers: 4}"), "search.pinpointers", "between 1 and 3"),
+        (
+            ("name: t", "name: t\nsearch: {acceptance_radius_m: 5}"),
+            "search.acceptance_radius_m",
+            ">= 10",
+        ),
+        (
+            ("name: t", "name: t\nsearch: {acceptance_radius_m: 2500}"),
+            "search.acceptance_radius_m",
+            "<= 2000",
+        ),
+        (("name: t", "name: t\nsearch: {scan_radius_m: 3000}"), "search.scan_radius_m", "<= 2000"),
+        (("name: t", "name: t\nsearch: {scan_radius_m: 0.5}"), "search.scan_radius_m", ">= 1"),
+        (("name: t", "name: t\naltitude_m: 10000000"), "altitude_m", "<= 6000"),
+        (("size: 4", "size: 256"), "swarm.size", "between 1 and 250"),
+        (("size: 4,", "size: 4, spacing_m: 1000000000,"), "swarm.spacing_m", "from the origin"),
+        (("east_m: [0, 3000]", "east_m: [0, 100000000]"), "area", "from the origin"),
+        (("lat: 55.0", "lat: 89.99"), "area", "off the globe"),
+        (("north_m: 2000, east_m: 0}]", "north_m: 200000, east_m: 0}]"), "waypoints.1[1]", "km"),
         (("origin: {lat: 55.0, lon: -4.0}\n", ""), "origin", "missing"),
     ],
 )
