@@ -33,6 +33,10 @@ MAX_SWARM_SIZE = 250
 #: Highest flight altitude above the origin, metres: above any Puma's ceiling (and the
 #: linear model is trimmed at 1228.65 m).
 MAX_ALTITUDE_M = 6000.0
+#: Largest obstacle radius the vehicles' avoidance clears with a margin, metres: swept
+#: head on and in random turning encounters (README, "Simulated vehicle"); larger circles
+#: are hit (a 250 m one by 11 m head on), so the loader refuses them.
+MAX_OBSTACLE_RADIUS_M = 120.0
 #: How far from the origin a position flown or sent on the wire may lie, metres: the
 #: local tangent plane is accurate to centimetres over a few kilometres, not a continent.
 MAX_LOCAL_DISTANCE_M = 100_000.0
@@ -512,15 +516,19 @@ class _Reader:
             velocity = self.mapping(section["velocity_mps"], vkey, ("north", "east"))
             vn = self.optional(velocity, "north", vkey, self.number, 0.0)
             ve = self.optional(velocity, "east", vkey, self.number, 0.0)
+        radius_m = self.number(
+            self.required(section, "radius_m", key), f"{key}.radius_m", minimum=0, exclusive=True
+        )
+        if radius_m > MAX_OBSTACLE_RADIUS_M:
+            raise self.fail(
+                f"{key}.radius_m",
+                f"must be <= {MAX_OBSTACLE_RADIUS_M:g} m, the largest obstacle the vehicles' "
+                f"avoidance clears, got {radius_m:g}",
+            )
         return Obstacle(
             north_m=self.number(self.required(section, "north_m", key), f"{key}.north_m"),
             east_m=self.number(self.required(section, "east_m", key), f"{key}.east_m"),
-            radius_m=self.number(
-                self.required(section, "radius_m", key),
-                f"{key}.radius_m",
-                minimum=0,
-                exclusive=True,
-            ),
+            radius_m=radius_m,
             velocity_north_mps=vn,
             velocity_east_mps=ve,
         )

@@ -62,7 +62,12 @@ def fly_mission(
     def progress(time_s: float) -> None:
         print(f"simfleet fly: {label} avoidance: {time_s:.0f} s simulated", file=sys.stderr)
 
-    flight = fly_routes(fleet, time_limit_s, progress=None if quiet else progress)
+    flight = fly_routes(
+        fleet,
+        time_limit_s,
+        progress=None if quiet else progress,
+        obstacles=world_of(mission).obstacles,
+    )
     return flight, sysids, config
 
 
@@ -99,12 +104,25 @@ def _fly(args: argparse.Namespace) -> int:
     reached = len(flight.events)
     planned = sum(len(r) for r in routes.values())
     end = flight.tracks[-1, 0, 0]
-    status = "all routes flown" if flight.finished else "time limit reached"
+    collisions = [
+        f"vehicle {sysid} {-gap:.1f} m inside obstacle {k + 1}"
+        for sysid, row in zip(sysids, flight.obstacle_clearance_m, strict=True)
+        for k, gap in enumerate(row)
+        if gap < 0.0
+    ]
+    if collisions:
+        status = "COLLISION: " + ", ".join(collisions)
+    else:
+        status = "all routes flown" if flight.finished else "time limit reached"
     print(
         f"{mission.name}: {status} after {end:.0f} s simulated, "
         f"{reached}/{planned} waypoints reached; wrote {out}/track-*.csv and {out}/tracks.png"
     )
-    return 0
+    if flight.obstacle_clearance_m.size:
+        print(
+            f"  closest approach to an obstacle's edge: {flight.obstacle_clearance_m.min():.1f} m"
+        )
+    return 1 if collisions else 0
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -103,12 +103,9 @@ class FleetHost:
     def _record_clearance(self) -> None:
         if not self._clearance_m.size:
             return
-        north, east = self._obstacles.centres_at(self.fleet.time_s)
         pos = self.fleet.state.position_ned_m
-        gap = np.hypot(pos[:, :1] - north[None, :], pos[:, 1:2] - east[None, :])
-        np.minimum(
-            self._clearance_m, gap - self._obstacles.radius_m[None, :], out=self._clearance_m
-        )
+        gap = self._obstacles.clearance_m(self.fleet.time_s, pos[:, 0], pos[:, 1])
+        np.minimum(self._clearance_m, gap, out=self._clearance_m)
 
     def truth(self) -> dict[str, Any]:
         """The content of ``truth.json`` (see DESIGN.md)."""

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from geometry.angles import wrap_pi
 from simfleet.sim import Fleet, WaypointReached
+from simfleet.world import Obstacles
 
 #: Columns of a track, in CSV order.
 TRACK_COLUMNS = (
@@ -45,11 +46,15 @@ class Flight:
         Every waypoint reached, in order.
     finished : bool
         True if every vehicle reached the end of its route before the time limit.
+    obstacle_clearance_m : ndarray, shape (vehicles, obstacles)
+        Closest approach of each vehicle to each obstacle's edge over the flight, checked
+        at every step, metres; negative is a collision.
     """
 
     tracks: NDArray[np.float64]
     events: list[WaypointReached]
     finished: bool
+    obstacle_clearance_m: NDArray[np.float64]
 
     def track(self, vehicle: int) -> NDArray[np.float64]:
         """One vehicle's samples, shape (samples, len(TRACK_COLUMNS))."""
@@ -84,6 +89,7 @@ def fly_routes(
     record_every_s: float = 1.0,
     linger_s: float = 0.0,
     progress: Callable[[float], None] | None = None,
+    obstacles: Obstacles | None = None,
 ) -> Flight:
     """Step `fleet` until every route is finished (plus `linger_s`) or `time_limit_s`.
 
@@ -91,6 +97,8 @@ def fly_routes(
     ----------
     fleet : Fleet
         Routes already set.
+    obstacles : Obstacles, optional
+        The fleet's obstacles, to record each vehicle's closest approach at every step.
     time_limit_s : float
         Simulated seconds at most.
     record_every_s : float
@@ -109,11 +117,22 @@ def fly_routes(
     linger = round(linger_s / fleet.control_dt_s)
     report_every = max(1, total // 10)
     recorded = k = 0
+    obstacles = obstacles or Obstacles()
+    clearance_m = np.full((fleet.size, obstacles.radius_m.size), math.inf)
+
+    def record_clearance() -> None:
+        pos = fleet.state.position_ned_m
+        gap = obstacles.clearance_m(fleet.time_s, pos[:, 0], pos[:, 1])
+        np.minimum(clearance_m, gap, out=clearance_m)
+
+    record_clearance()
     for k in range(1, total + 1):
         for event in fleet.step():
             events.append(event)
             if event.index == len(fleet.route(event.vehicle)[0]) - 1:
                 remaining.discard(event.vehicle)
+        if clearance_m.size:
+            record_clearance()
         if done_at is None and not remaining:
             done_at = k
         if k % every == 0:
@@ -125,4 +144,4 @@ def fly_routes(
             break
     if recorded != k:
         samples.append(_sample(fleet))
-    return Flight(tracks=np.stack(samples), events=events, finished=done_at is not None)
+    return Flight(np.stack(samples), events, done_at is not None, clearance_m)

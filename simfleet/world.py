@@ -46,6 +46,17 @@ class Obstacles:
             self.east_m + self.velocity_east_mps * time_s,
         )
 
+    def clearance_m(
+        self, time_s: float, north_m: NDArray[np.float64], east_m: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Distance from each point to each obstacle's edge at `time_s`, metres.
+
+        Shape (points, obstacles); negative inside an obstacle (a collision).
+        """
+        centre_north, centre_east = self.centres_at(time_s)
+        gap = np.hypot(north_m[:, None] - centre_north[None, :], east_m[:, None] - centre_east)
+        return np.asarray(gap - self.radius_m[None, :])
+
 
 @dataclass(frozen=True)
 class World:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from protocol.mission_file import MAX_OBSTACLE_RADIUS_M
 from simfleet.guidance import Waypoint
 from simfleet.model import S, discretise, puma_model
 from simfleet.puma_data import load_puma_tables
@@ -33,6 +34,8 @@ from simfleet.world import Obstacles, World
 
 ALT_M = 1228.65
 CELL_M = 30_000.0
+#: Half the Puma's rotor (about 15 m across): a smaller clearance is a strike.
+ROTOR_RADIUS_M = 7.5
 FLIGHT_S = 90.0
 
 
@@ -47,9 +50,14 @@ class Outcome:
 
 
 def fly_encounters(
-    dm, n: int, seed: int, config: VehicleConfig | None = None, max_speed_mps: float = 10.0
+    dm,
+    n: int,
+    seed: int,
+    config: VehicleConfig | None = None,
+    max_speed_mps: float = 10.0,
+    radius_range_m: tuple[float, float] = (10.0, 200.0),
 ) -> Outcome:
-    """Fly `n` random encounters (seeded) and return what happened."""
+    """Fly `n` random encounters (seeded), radii log-uniform in `radius_range_m`."""
     rng = np.random.default_rng(seed)
     config = config or VehicleConfig()
     side = math.ceil(math.sqrt(n))
@@ -80,7 +88,7 @@ def fly_encounters(
         free.step()
         track[k + 1] = free.state.position_ned_m[:, :2]
 
-    radius = np.exp(rng.uniform(math.log(10.0), math.log(200.0), n))
+    radius = np.exp(rng.uniform(*np.log(radius_range_m), n))
     speed = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(0.0, max_speed_mps, n))
     heading = rng.uniform(-math.pi, math.pi, n)
     vel = np.column_stack((speed * np.cos(heading), speed * np.sin(heading)))
@@ -138,3 +146,34 @@ def test_random_encounters_static_and_moving_are_avoided(dm, seed: int) -> None:
     # at 80 Hz control; 7 of 600 at 5 Hz).
     assert hit[~static].mean() <= 0.03
     assert np.degrees(out.max_bank_rad.max()) < 37.0
+
+
+def test_obstacles_up_to_the_loaders_limit_are_cleared_with_a_margin(dm) -> None:
+    # The limit was measured so: random turning encounters with static circles of 100-120 m
+    # kept at least 18 m (seeds 1-3, 600 encounters), 120-140 m came within 4.5 m and
+    # 150-200 m collided; head on, a 120 m circle is cleared by 22 m, 250 m hit by 11 m.
+    out = fly_encounters(
+        dm, 100, seed=1, max_speed_mps=0.0, radius_range_m=(80.0, MAX_OBSTACLE_RADIUS_M)
+    )
+    assert out.clearance_m.min() > ROTOR_RADIUS_M
+    head_on = fly_head_on(dm, MAX_OBSTACLE_RADIUS_M)
+    assert head_on > ROTOR_RADIUS_M
+
+
+def fly_head_on(dm, radius_m: float) -> float:
+    """Closest approach to the edge of a static circle dead ahead of a straight flight."""
+    centre_north_m = 2000.0 + radius_m
+    obstacles = Obstacles(
+        np.array([centre_north_m]), np.zeros(1), np.array([radius_m]), np.zeros(1), np.zeros(1)
+    )
+    start = StartPose(0.0, 0.0, ALT_M, 0.0)
+    fleet = Fleet(
+        dm, World(obstacles=obstacles), [start], VehicleConfig(), np.random.default_rng(0)
+    )
+    fleet.set_route(0, [Waypoint(8000.0, 0.0)])
+    clearance = math.inf
+    for _ in range(round(150.0 / dm.control_dt_s)):
+        fleet.step()
+        north, east = fleet.state.position_ned_m[0, :2]
+        clearance = min(clearance, math.hypot(north - centre_north_m, east) - radius_m)
+    return clearance

@@ -19,7 +19,7 @@ def test_fly_fig6_writes_tracks_and_plot(tmp_path: Path) -> None:
     status = main(
         ["fly", str(FIG6), "--out", str(tmp_path), "--compare-without-avoidance", "--quiet"]
     )
-    assert status == 0
+    assert status == 0  # the flight without avoidance collides; only the real one counts
     with (tmp_path / "track-1.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     for column in (
@@ -63,6 +63,23 @@ def test_missing_file_and_no_waypoints_are_user_errors(
     assert main(["fly", str(no_routes), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2 and "nope.yaml" in err[0] and "waypoints" in err[1]
+
+
+def test_a_collision_is_reported_instead_of_all_routes_flown_and_exits_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A circle closing head on at 40 m/s (82 m/s together) is seen 3.7 s before impact:
+    # too late to turn away.
+    text = FIG6.read_text().replace(
+        "{north_m: 1500, east_m: 0, radius_m: 50}",
+        "{north_m: 3000, east_m: 0, radius_m: 50, velocity_mps: {north: -40, east: 0}}",
+    )
+    mission = tmp_path / "ram.yaml"
+    mission.write_text(text)
+    assert main(["fly", str(mission), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    out = capsys.readouterr().out
+    assert "COLLISION: vehicle 1" in out and "inside obstacle 1" in out
+    assert "all routes flown" not in out
 
 
 def test_help_names_the_subcommand() -> None:
