@@ -3,6 +3,11 @@
 One JSON object per line: ``t_s`` (mission time, the vehicles' clock),
 ``kind`` (the event's type name) and the event's own fields. Every reading
 and decision the GCS acted on goes here, in the order it acted.
+
+A log belongs to one run, as ``report.json`` does: a new run in a folder
+that holds a log already starts a new one, and keeps the old one aside as
+``events.1.jsonl`` (then ``events.2.jsonl``, ...: numbers count up in the
+order the runs were made), so nothing is lost and nothing is mixed.
 """
 
 from __future__ import annotations
@@ -24,12 +29,16 @@ def event_record(t_s: float, event: Any) -> dict[str, Any]:
 
 
 class EventLog:
-    """Appends events to ``events.jsonl``; flushes per line so a crash loses nothing."""
+    """Writes one run's events to ``events.jsonl``; flushes per line so a crash loses nothing.
+
+    An earlier run's log at ``path`` is kept aside first (:func:`set_aside`).
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.count = 0
-        self._file: TextIO = path.open("a", encoding="utf-8")
+        set_aside(path)
+        self._file: TextIO = path.open("x", encoding="utf-8")
 
     def write(self, t_s: float, event: Any) -> None:
         self._file.write(json.dumps(event_record(t_s, event), allow_nan=False) + "\n")
@@ -49,6 +58,16 @@ class EventLog:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def set_aside(path: Path) -> None:
+    """Rename an existing log to the first free ``<stem>.<n><suffix>`` (n = 1, 2, ...)."""
+    if not path.exists():
+        return
+    n = 1
+    while (aside := path.with_name(f"{path.stem}.{n}{path.suffix}")).exists():
+        n += 1
+    path.rename(aside)
 
 
 def _jsonable(value: Any) -> Any:

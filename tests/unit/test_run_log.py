@@ -1,4 +1,4 @@
-"""events.jsonl is an append-only, line-per-event log."""
+"""events.jsonl is an append-only, line-per-event log of one run."""
 
 from __future__ import annotations
 
@@ -24,8 +24,6 @@ def test_each_event_is_one_json_line_with_time_and_kind(tmp_path: Path) -> None:
     with EventLog(path) as log:
         log.write(12.34567, Detected(2, 0.25, (1.0, 2.0)))
         log.write(13.0, Detected(3, math.nan, (0.0, 0.0)))
-    with EventLog(path) as log:  # a second writer appends, never truncates
-        log.write(14.0, Detected(4, 1.0, (5.0, 6.0)))
     lines = [json.loads(line) for line in path.read_text().splitlines()]
     assert lines[0] == {
         "t_s": 12.346,
@@ -35,7 +33,25 @@ def test_each_event_is_one_json_line_with_time_and_kind(tmp_path: Path) -> None:
         "where": [1.0, 2.0],
     }
     assert lines[1]["fitness"] is None
-    assert [r["system_id"] for r in lines] == [2, 3, 4]
+    assert [r["system_id"] for r in lines] == [2, 3]
+
+
+def test_a_new_run_starts_a_new_log_and_keeps_the_old_ones_aside(tmp_path: Path) -> None:
+    # Logs were appended across runs into one file while report.json was overwritten.
+    path = tmp_path / "events.jsonl"
+    for run in (1, 2, 3):
+        with EventLog(path) as log:
+            log.write(float(run), Detected(run, 1.0, (0.0, 0.0)))
+        assert sorted(f.name for f in tmp_path.iterdir())[-1] == "events.jsonl"
+
+    def ids(name: str) -> list[int]:
+        lines = (tmp_path / name).read_text().splitlines()
+        return [json.loads(line)["system_id"] for line in lines]
+
+    assert ids("events.jsonl") == [3]
+    assert ids("events.1.jsonl") == [1]
+    assert ids("events.2.jsonl") == [2]
+    assert len(list(tmp_path.iterdir())) == 3
 
 
 def test_non_dataclass_events_are_refused() -> None:
