@@ -60,12 +60,15 @@ def bound_of(plan: MissionPlan) -> Bound:
 
 @dataclass(frozen=True)
 class StrategyStats:
+    """One strategy's runs; the search measures count only runs with a true target."""
+
     strategy: str
     runs: int
     completed: int
-    succeeded: int  # every true target pinpointed
-    detection_s: list[float]  # first detection per run, inf when none
-    pinpoint_s: list[float]  # all targets pinpointed per run, inf when not
+    with_targets: int  # runs with at least one true target
+    succeeded: int  # of those, every true target pinpointed
+    detection_s: list[float]  # first detection per run with targets, inf when none
+    pinpoint_s: list[float]  # all targets pinpointed per run with targets, inf when not
     max_error_m: list[float]  # runs where every target was matched
 
 
@@ -75,14 +78,17 @@ def _float(text: str) -> float:
 
 def stats_of(rows: Sequence[dict[str, str]], strategy: str) -> StrategyStats:
     mine = [r for r in rows if r["strategy"] == strategy]
+    # A run without a true target has nothing to detect: it says nothing of the search.
+    searched = [r for r in mine if r["targets"] != "0"]
     return StrategyStats(
         strategy=strategy,
         runs=len(mine),
         completed=sum(r["completed"] == "true" for r in mine),
-        succeeded=sum(bool(r["all_pinpointed_s"]) for r in mine),
-        detection_s=[_float(r["first_detection_s"]) for r in mine],
-        pinpoint_s=[_float(r["all_pinpointed_s"]) for r in mine],
-        max_error_m=[float(r["max_error_m"]) for r in mine if r["max_error_m"]],
+        with_targets=len(searched),
+        succeeded=sum(bool(r["all_pinpointed_s"]) for r in searched),
+        detection_s=[_float(r["first_detection_s"]) for r in searched],
+        pinpoint_s=[_float(r["all_pinpointed_s"]) for r in searched],
+        max_error_m=[float(r["max_error_m"]) for r in searched if r["max_error_m"]],
     )
 
 
@@ -113,10 +119,15 @@ def summary_table(rows: Sequence[dict[str, str]], strategies: Sequence[str], bou
         st = stats_of(rows, s)
         if not st.runs:
             continue
+        if not st.with_targets:
+            lines.append(
+                f"| {s} | {st.runs} | {100 * st.completed / st.runs:.0f}% " + "| n/a " * 5 + "|"
+            )
+            continue
         med = quantile(st.detection_s, 0.5)
         lines.append(
             f"| {s} | {st.runs} | {100 * st.completed / st.runs:.0f}% "
-            f"| {100 * st.succeeded / st.runs:.0f}% "
+            f"| {100 * st.succeeded / st.with_targets:.0f}% "
             f"| {_fmt(med)} / {_fmt(quantile(st.detection_s, 0.9))} "
             f"| {med / bound.t_star_s:.2f} "
             f"| {_fmt(quantile(st.pinpoint_s, 0.5))} / {_fmt(quantile(st.pinpoint_s, 0.9))} "
@@ -146,7 +157,8 @@ def write_summary(
         "infinitely late ('never'); 'all pinpointed' is the success rate: every true target "
         "matched by an estimate within scan + target radius and pinpointed. Max error: the "
         "largest estimate error of a run, over runs where every target was matched. Times are "
-        "simulated seconds from the mission start (migration included).\n"
+        "simulated seconds from the mission start (migration included). Runs without a true "
+        "target count only toward 'complete'; n/a: no run of the strategy had a target.\n"
     )
     (out_dir / "summary.md").write_text(text)
     plot_campaign(out_dir / "campaign.png", plan.name, rows, strategies, bound)
@@ -175,10 +187,10 @@ def plot_campaign(
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for s in strategies:
         st = stats_of(rows, s)
-        if not st.runs:
+        if not st.with_targets:
             continue
         times = np.sort(np.asarray(st.detection_s))
-        frac = np.searchsorted(times, t, side="right") / st.runs
+        frac = np.searchsorted(times, t, side="right") / st.with_targets
         ax.step(t, frac, where="post", label=f"{s} ({st.runs} runs)")
     ax.plot(t, bound.lawnmower(t), "k--", lw=1, label="lawnmower bound min(1, t/T*)")
     ax.plot(t, bound.koopman(t), "k:", lw=1, label="random search 1 - exp(-t/T*)")

@@ -107,6 +107,17 @@ def test_quantiles_count_misses_as_late() -> None:
     assert "| random" not in table  # no runs, no line
 
 
+def test_a_mission_without_targets_reports_n_a_not_0_percent_and_never() -> None:
+    empty = [_row("paper", seed, "", "") | {"targets": "0"} for seed in (1, 2)]
+    table = summary_table(empty, ("paper",), Bound(100.0, 1, 1.0, 1.0))
+    assert "| paper | 2 | 100% | n/a | n/a | n/a | n/a | n/a |" in table
+    assert "never" not in table and "inf" not in table and "| 0%" not in table
+    # Runs without a target do not dilute those with one.
+    mixed = [*empty, _row("paper", 3, "10.00") | {"targets": "1"}]
+    st = stats_of(mixed, "paper")
+    assert (st.runs, st.with_targets, st.succeeded, st.detection_s) == (3, 1, 1, [10.0])
+
+
 def test_progress_plain_lines_and_estimate(tmp_path: Path) -> None:
     out = (tmp_path / "p.txt").open("w+")
     bar = Progress(total=4, done=1, stream=out, min_interval_s=0.0)
