@@ -9,10 +9,10 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from gcs.run_folder import write_results
-from gcs.serve import NoFleet, serve
+from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, load_mission, load_plan
 
@@ -50,7 +50,7 @@ def _serve(args: argparse.Namespace) -> int:
             print(f"  target at ({t['north_m']:.1f}, {t['east_m']:.1f}) m, "
                   f"pinpointed at {t['pinpointed_s']} s")  # fmt: skip
         print(f"wrote {out}/report.json, events.jsonl, paths.png")
-        return 0
+        return _end_status(report)
 
     try:
         return asyncio.run(main())
@@ -74,9 +74,26 @@ def _run(args: argparse.Namespace) -> int:
     else:
         if args.seed is not None:
             raise UsageError("--seed: only with --lockstep (the fleet process uses the mission's)")
-        outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr)
+        try:
+            outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr)
+        except NoFleet as exc:
+            print(f"gcs: {exc}", file=sys.stderr)
+            return 1
     print(format_score(outcome))
-    print(f"wrote {out}/report.json, events.jsonl, truth.json, paths.png")
+    written = "report.json, events.jsonl, truth.json, paths.png"
+    if not (out / "truth.json").exists():
+        written = "report.json, events.jsonl, paths.png (no truth.json: the fleet did not write it)"
+    print(f"wrote {out}/{written}")
+    return _end_status(outcome.report)
+
+
+def _end_status(report: dict[str, Any]) -> int:
+    """0 for a run that ended as the mission says; 1, with a line why, when the fleet was lost."""
+    reason = report["end_reason"]
+    if reason in (FLEET_SILENT, FLEET_EXITED):
+        print(f"gcs: the run ended early ({reason}); the run folder holds what was known",
+              file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 

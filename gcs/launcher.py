@@ -155,6 +155,7 @@ def run_udp(
                 status=status,
                 on_listening=start_fleet,
                 stop=stop,
+                fleet_exit_status=lambda: None if fleet is None else fleet.poll(),
             )
         finally:
             if fleet is not None:

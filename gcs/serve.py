@@ -4,7 +4,11 @@ The :class:`~gcs.station.GroundStation` node is pumped by the protocol
 package's asyncio UDP endpoint on the listen address (the vehicles send
 there: ``simfleet up --out``); the run ends when the station says so (every
 known target pinpointed and the area searched, or the mission's time limit
-in the vehicles' clock), or when no vehicle has been heard for ``wait_s``.
+in the vehicles' clock). It also ends, with what the station knows and an
+``end_reason``, when every vehicle has been silent for ``wait_s`` ("fleet
+silent"), when the fleet process the caller started exits ("fleet exited") or
+when stopped ("interrupted"). Only a fleet never heard at all is an error
+(:class:`NoFleet`; :class:`FleetDied` when its process exited first).
 """
 
 from __future__ import annotations
@@ -32,6 +36,16 @@ class NoFleet(Exception):
     """No vehicle was heard on the listen address in time."""
 
 
+class FleetDied(NoFleet):
+    """The fleet process exited before any vehicle was heard."""
+
+
+#: Reasons a run ends early; the run folder is written all the same.
+FLEET_SILENT = "fleet silent"
+FLEET_EXITED = "fleet exited"
+INTERRUPTED = "interrupted"
+
+
 @dataclass
 class ServeResult:
     station: GroundStation
@@ -47,6 +61,7 @@ async def serve(
     status: TextIO | None = sys.stderr,
     on_listening: Callable[[Address], None] | None = None,
     stop: asyncio.Event | None = None,
+    fleet_exit_status: Callable[[], int | None] | None = None,
 ) -> ServeResult:
     """Run the search over UDP until the mission ends; writes ``events.jsonl``.
 
@@ -59,13 +74,17 @@ async def serve(
     out_dir : Path
         The run folder (created).
     wait_s : float
-        Give up (:class:`NoFleet`) when no vehicle is heard for this many wall seconds.
+        Give up (:class:`NoFleet`) when no vehicle is heard for this many wall seconds,
+        end the run ("fleet silent") when every vehicle heard has been silent that long.
     status : text stream or None
         Where the live status line goes.
     on_listening : callable, optional
         Called with the bound address once listening.
     stop : asyncio.Event, optional
         Ends the run early when set (Ctrl-C).
+    fleet_exit_status : callable, optional
+        For a fleet process the caller started: its exit status once it has exited
+        (``Popen.poll``), else None. Its exit ends the run at once.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     stop = stop or asyncio.Event()
@@ -76,8 +95,20 @@ async def serve(
             if on_listening is not None:
                 on_listening(endpoint.local_address)
             next_status = start
-            while not station.finished and not stop.is_set():
+            while not station.finished:
+                if stop.is_set():
+                    station.stop(INTERRUPTED)
+                    break
                 now = time.monotonic()
+                exit_status = None if fleet_exit_status is None else fleet_exit_status()
+                if exit_status is not None:
+                    if not station.fleet.vehicles:
+                        raise FleetDied(
+                            f"the fleet process exited with status {exit_status} "
+                            "before any vehicle was heard"
+                        )
+                    station.stop(FLEET_EXITED)
+                    break
                 if not station.fleet.vehicles and now - start > wait_s:
                     host, port = endpoint.local_address
                     raise NoFleet(f"no vehicle heard on {host}:{port} within {wait_s:g} s")
@@ -87,7 +118,8 @@ async def serve(
                     and not station.fleet.online()
                     and now - last_heard_s > wait_s
                 ):
-                    raise NoFleet(f"every vehicle silent for {wait_s:g} s")
+                    station.stop(FLEET_SILENT)
+                    break
                 if status is not None and now >= next_status:
                     next_status = now + STATUS_PERIOD_S
                     print(station.status_line(), file=status, flush=True)

@@ -258,6 +258,11 @@ class GroundStation(Node):
         self.clients[sid].upload(items, now_s)
         self._log(self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints)))
 
+    def stop(self, reason: str) -> None:
+        """End the run now for ``reason`` (the fleet went silent, an operator stopped it)."""
+        if not self.finished:
+            self._end(reason, self.sim_time_s)
+
     def _check_end(self, t: float) -> None:
         if self.strategy.done():
             self._end("complete", t)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -19,7 +20,14 @@ from typing import Any
 
 import pytest
 
-from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port
+from tests.fleet_process import (
+    LOOPBACK,
+    NEAR_TARGET_MISSION,
+    ROOT,
+    FleetProcess,
+    free_udp_port,
+    write_mission,
+)
 
 pytestmark = pytest.mark.integration
 SPEEDUP = 30.0
@@ -124,3 +132,117 @@ def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: P
     assert not [
         e for e in events if e["kind"] == "PlanSent" and e["system_id"] == 4 and e["t_s"] > lost_at
     ]
+
+
+def start_gcs(args: list[str]) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "gcs", *args],
+        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+
+
+def fleet_child(gcs: subprocess.Popen[str], timeout_s: float = 30.0) -> int:
+    """The pid of the `simfleet up` process `gcs run` started."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        children = Path(f"/proc/{gcs.pid}/task/{gcs.pid}/children").read_text().split()
+        for pid in children:
+            if "simfleet" in Path(f"/proc/{pid}/cmdline").read_text():
+                return int(pid)
+        time.sleep(0.05)
+    raise AssertionError("gcs run started no fleet process")
+
+
+def last_line(text: str) -> str:
+    return [line for line in text.splitlines() if line.strip()][-1]
+
+
+@pytest.mark.parametrize(
+    "setting", ["pinpointers: 0", "acceptance_radius_m: 5", "scan_radius_m: 3000"]
+)
+def test_gcs_run_refuses_what_the_vehicles_cannot_take_in_one_line(
+    tmp_path: Path, setting: str
+) -> None:
+    # These crashed the fleet process with a traceback; gcs run then waited 60 s and died.
+    text = NEAR_TARGET_MISSION.replace("  seed: 1\n", f"  seed: 1\n  {setting}\n")
+    mission = write_mission(tmp_path, text)
+    done = run_gcs(["run", str(mission), "--out", str(tmp_path / "run")], 120)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+    assert done.stderr.startswith(f"gcs: {mission}: search.{setting.split(':')[0]}: ")
+
+
+def test_gcs_run_notices_a_fleet_that_died_at_start(tmp_path: Path) -> None:
+    gcs = start_gcs(["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"])
+    try:
+        os.kill(fleet_child(gcs), signal.SIGKILL)
+        _, stderr = gcs.communicate(timeout=120)
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+            gcs.wait()
+    assert gcs.returncode == 1, stderr[-2000:]
+    assert "Traceback" not in stderr
+    assert last_line(stderr) == (
+        "gcs: the fleet process exited with status -9 before any vehicle was heard"
+    )
+
+
+def test_gcs_run_whose_fleet_dies_mid_search_writes_what_it_knows(tmp_path: Path) -> None:
+    gcs = start_gcs(["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"])
+    try:
+        child = fleet_child(gcs)
+        assert gcs.stderr is not None
+        for line in gcs.stderr:
+            if "vehicles=4/4" in line:
+                break
+        os.kill(child, signal.SIGKILL)
+        stdout, stderr = gcs.communicate(timeout=120)
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+            gcs.wait()
+    assert gcs.returncode == 1, stderr[-2000:]
+    assert "Traceback" not in stderr
+    assert "the run ended early (fleet exited)" in last_line(stderr)
+    report = load(tmp_path, "report.json")
+    assert report["end_reason"] == "fleet exited" and not report["complete"]
+    assert set(report["vehicles"]) == {1, 2, 3, 4}
+    assert (tmp_path / "paths.png").stat().st_size > 0
+    assert "no truth.json" in stdout
+
+
+def test_gcs_serve_writes_report_and_paths_when_the_whole_fleet_goes_silent(
+    tmp_path: Path,
+) -> None:
+    mission = write_mission(tmp_path)
+    listen = f"{LOOPBACK}:{free_udp_port()}"
+    out = tmp_path / "run"
+    serve = start_gcs(
+        ["serve", "--mission", str(mission), "--listen", listen, "--out", str(out),
+         "--wait-s", "2"]
+    )  # fmt: skip
+    fleet = None
+    try:
+        fleet = FleetProcess.start(mission, n=2, speedup=SPEEDUP, outs=[listen])
+        assert serve.stderr is not None
+        for line in serve.stderr:
+            if "vehicles=2/2" in line:
+                break
+        assert fleet.stop() == 0
+        _, stderr = serve.communicate(timeout=60)
+    finally:
+        if fleet is not None:
+            fleet.close()
+        if serve.poll() is None:
+            serve.kill()
+            serve.wait()
+    assert serve.returncode == 1, stderr[-2000:]
+    assert "the run ended early (fleet silent)" in last_line(stderr)
+    report = load(out, "report.json")
+    assert report["end_reason"] == "fleet silent" and not report["complete"]
+    assert report["vehicles"] == [1, 2]
+    assert (out / "paths.png").stat().st_size > 0
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert events[-1]["kind"] == "MissionEnded" and events[-1]["reason"] == "fleet silent"
