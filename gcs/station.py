@@ -3,8 +3,10 @@
 ``GroundStation`` is a MAVLink :class:`~protocol.node.Node` (system 255, the
 mission planner component) whose services are the GCS heartbeat, the
 :class:`~gcs.fleet_view.FleetView` and one mission client per vehicle. Every
-``process_period_s`` of its clock it drains what the fleet view saw, feeds
-the search strategy, asks it for each vehicle's plan, and has the dispatcher
+``process_period_s`` of its clock it takes what the fleet view saw and what
+the mission clients concluded, in the order it arrived (a reached item
+number refers to the plan the vehicle held when it sent it), feeds the
+search strategy, asks it for each vehicle's plan, and has the dispatcher
 upload what changed. Any adapter that pumps a ``Node`` runs it: the asyncio
 UDP endpoint for ``gcs serve``, the lockstep network for fast runs.
 
@@ -39,7 +41,7 @@ from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
-from protocol.node import Node
+from protocol.node import Address, Node
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -91,6 +93,14 @@ class PlanSent:
 class MissionEnded:
     reason: str
     sim_time_s: float
+
+
+@dataclass(frozen=True)
+class _ClientEvent:
+    """An event of the mission client of vehicle ``system_id``, queued in arrival order."""
+
+    system_id: int
+    event: Any
 
 
 class GroundStation(Node):
@@ -147,6 +157,10 @@ class GroundStation(Node):
         self.end_sim_time_s: float | None = None
         self._next_process_s: float | None = None
         self._roll_call_s: float | None = None
+        #: Fleet-view and mission-client events in the order they arose: a vehicle's
+        #: MISSION_ACK and its MISSION_ITEM_REACHED may land in one period, and an item
+        #: number means the plan the vehicle held when it sent the report.
+        self._inbox: list[Any] = []
 
     # -- node hooks ---------------------------------------------------------------
     def get_timer(self) -> float | None:
@@ -155,8 +169,13 @@ class GroundStation(Node):
             return deadline
         return self._next_process_s if deadline is None else min(deadline, self._next_process_s)
 
+    def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
+        super().receive_datagram(data, addr, now_s)
+        self._collect()
+
     def handle_timer(self, now_s: float) -> None:
         super().handle_timer(now_s)
+        self._collect()
         if self._next_process_s is None:
             self._next_process_s = now_s
         if now_s >= self._next_process_s:
@@ -176,8 +195,13 @@ class GroundStation(Node):
         """Turn what arrived into decisions and uploads (node clock ``now_s``)."""
         if self.finished:
             return
-        for event in self.fleet.take_events():
-            self._on_fleet_event(event, now_s)
+        self._collect()
+        inbox, self._inbox = self._inbox, []
+        for item in inbox:
+            if isinstance(item, _ClientEvent):
+                self._on_client_event(item.system_id, item.event, now_s)
+            else:
+                self._on_fleet_event(item, now_s)
         if self._roll_call_s is not None and now_s >= self._roll_call_s:
             self._roll_call_s = None
             t = self.sim_time_s
@@ -185,15 +209,6 @@ class GroundStation(Node):
                 if sid not in self.fleet.vehicles:
                     self._log(t, VehicleLost(sid, now_s))
                     self.strategy.vehicle_lost(sid, t)
-        for sid, client in self.clients.items():
-            for event in client.take_events():
-                if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
-                    self.dispatcher.upload_done(sid, event.ok, now_s)
-                    if not event.ok:
-                        self._log(
-                            self.sim_time_s,
-                            UploadFailed(sid, event.result.name, len(event.items)),
-                        )
         t = self.sim_time_s
         for sid in self.fleet.online():
             if sid in self.clients:
@@ -204,6 +219,20 @@ class GroundStation(Node):
         for decision in self.strategy.take_events():
             self._log(decision.now_s, decision)
         self._check_end(t)
+
+    def _collect(self) -> None:
+        """Queue what the fleet view and the mission clients raised since the last call."""
+        if self.finished:
+            return
+        self._inbox += self.fleet.take_events()
+        for sid, client in self.clients.items():
+            self._inbox += [_ClientEvent(sid, event) for event in client.take_events()]
+
+    def _on_client_event(self, sid: int, event: Any, now_s: float) -> None:
+        if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
+            self.dispatcher.upload_done(sid, event.ok, now_s)
+            if not event.ok:
+                self._log(self.sim_time_s, UploadFailed(sid, event.result.name, len(event.items)))
 
     def _on_fleet_event(self, event: Any, now_s: float) -> None:
         t = self.sim_time_s
