@@ -157,9 +157,9 @@ class GroundStation(Node):
         self.end_sim_time_s: float | None = None
         self._next_process_s: float | None = None
         self._roll_call_s: float | None = None
-        #: Fleet-view and mission-client events in the order they arose: a vehicle's
-        #: MISSION_ACK and its MISSION_ITEM_REACHED may land in one period, and an item
-        #: number means the plan the vehicle held when it sent the report.
+        #: Fleet-view and mission-client events in the order they arose, up to the last
+        #: client event: a vehicle's MISSION_ACK and its MISSION_ITEM_REACHED may land in
+        #: one period, and an item number means the plan the vehicle held when it sent it.
         self._inbox: list[Any] = []
 
     # -- node hooks ---------------------------------------------------------------
@@ -196,7 +196,7 @@ class GroundStation(Node):
         if self.finished:
             return
         self._collect()
-        inbox, self._inbox = self._inbox, []
+        inbox, self._inbox = self._inbox + self.fleet.take_events(), []
         for item in inbox:
             if isinstance(item, _ClientEvent):
                 self._on_client_event(item.system_id, item.event, now_s)
@@ -221,8 +221,16 @@ class GroundStation(Node):
         self._check_end(t)
 
     def _collect(self) -> None:
-        """Queue what the fleet view and the mission clients raised since the last call."""
-        if self.finished:
+        """Queue the mission clients' events as they arise, behind the fleet view's so far.
+
+        Called after every datagram and timer: it costs a look at each client's queue
+        (the fleet view's events wait for the period unless a client event needs them
+        ordered before it).
+        """
+        for client in self.clients.values():
+            if client._events:
+                break
+        else:
             return
         self._inbox += self.fleet.take_events()
         for sid, client in self.clients.items():
