@@ -37,6 +37,9 @@ MAX_ALTITUDE_M = 6000.0
 #: head on and in random turning encounters (README, "Simulated vehicle"); larger circles
 #: are hit (a 250 m one by 11 m head on), so the loader refuses them.
 MAX_OBSTACLE_RADIUS_M = 120.0
+#: Longest mission, simulated seconds: ``time_boot_ms`` is a uint32 of milliseconds,
+#: which overflows after 49.7 days.
+MAX_TIME_S = 1_000_000.0
 #: How far from the origin a position flown or sent on the wire may lie, metres: the
 #: local tangent plane is accurate to centimetres over a few kilometres, not a continent.
 MAX_LOCAL_DISTANCE_M = 100_000.0
@@ -461,7 +464,13 @@ class _Reader:
                 lambda v, k: self.integer(v, k, minimum=1, maximum=most_pinpointers),
                 min(3, most_pinpointers),
             ),
-            time_limit_s=self.optional(section, "time_limit_s", key, positive, 3600.0),
+            time_limit_s=self.optional(
+                section,
+                "time_limit_s",
+                key,
+                lambda v, k: self.number(v, k, minimum=0.0, exclusive=True, maximum=MAX_TIME_S),
+                3600.0,
+            ),
             seed=self.optional(section, "seed", key, lambda v, k: self.integer(v, k, minimum=0), 1),
             scan_radius_m=self.optional(
                 section, "scan_radius_m", key, within(SCAN_RADIUS_RANGE_M), 250.0

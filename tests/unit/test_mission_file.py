@@ -96,6 +96,11 @@ def test_plan_holds_no_world(tmp_path: Path) -> None:
         (("lat: 55.0", "lat: 89.99"), "area", "off the globe"),
         (("north_m: 2000, east_m: 0}]", "north_m: 200000, east_m: 0}]"), "waypoints.1[1]", "km"),
         (("radius_m: 20,", "radius_m: 250,"), "world.obstacles[0].radius_m", "<= 120 m"),
+        (
+            ("name: t", "name: t\nsearch: {time_limit_s: 5000000}"),
+            "search.time_limit_s",
+            "<= 1e+06",
+        ),
         (("origin: {lat: 55.0, lon: -4.0}\n", ""), "origin", "missing"),
     ],
 )
