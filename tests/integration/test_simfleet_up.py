@@ -23,6 +23,7 @@ import pytest
 from geometry.circles import fitness
 from geometry.frames import GeoOrigin
 from protocol.dialect_module import mavlink
+from simfleet.cli import main
 from tests.fleet_process import (
     LOOPBACK,
     NEAR_TARGET_MISSION,
@@ -329,7 +330,6 @@ def own_processes(
         "port in use": ["--mission", str(good), "--n", "1", "--base-port", str(base),
                         "--out", sink],
         "bad --out": ["--mission", str(good), "--out", "nowhere"],
-        "--ids outside the swarm": ["--mission", str(good), "--ids", "1,3"],
     }  # fmt: skip
     procs = {name: FleetProcess.launch(args) for name, args in cases.items()}
     try:
@@ -341,7 +341,11 @@ def own_processes(
         for ids in ((1, 2, 3), (4,)):
             name = ",".join(map(str, ids))
             procs[f"ids {name}"] = FleetProcess.start(
-                four, ids=ids, speedup=5, extra=["--truth-out", str(folder / f"truth-{name}.json")]
+                four,
+                ids=ids,
+                speedup=5,
+                extra=["--truth-out", str(folder / f"truth-{name}.json")],
+                timeout_s=60.0,
             )
         yield folder, procs
     finally:
@@ -389,11 +393,22 @@ def test_a_fleet_split_by_ids_without_n_serves_and_writes_truth_for_its_own_vehi
         assert set(truth["obstacle_clearance_m"]) == hosted
 
 
+def test_ids_outside_the_swarm_are_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The mission's swarm has 2 vehicles: id 3 is none of them. (The base port is out of
+    # range too, so that a fleet taking these ids stops at that error instead of serving.)
+    mission = str(write_mission(tmp_path))
+    assert main(["up", "--mission", mission, "--ids", "1,3", "--base-port", "65535"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("simfleet: --ids: ") and "swarm size 2" in line
+
+
 def test_usage_errors_are_one_line_and_exit_2(
     own_processes: tuple[Path, dict[str, FleetProcess]],
 ) -> None:
     _, procs = own_processes
-    for name in ("malformed mission", "port in use", "bad --out", "--ids outside the swarm"):
+    for name in ("malformed mission", "port in use", "bad --out"):
         proc = procs[name]
         rc = proc.proc.wait(30.0)
         proc.close()
@@ -405,4 +420,3 @@ def test_usage_errors_are_one_line_and_exit_2(
     assert "bogus_key" in procs["malformed mission"].stderr[0]
     assert "cannot open UDP" in procs["port in use"].stderr[0]
     assert "--out nowhere" in procs["bad --out"].stderr[0]
-    assert "--ids" in procs["--ids outside the swarm"].stderr[0]
