@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -25,6 +26,8 @@ class UsageError(Exception):
 
 def _serve(args: argparse.Namespace) -> int:
     plan = _load(load_plan, args.mission)
+    if not 0 < args.wait_s < math.inf:
+        raise UsageError(f"--wait-s: must be positive and finite, got {args.wait_s}")
     try:
         listen = parse_host_port(args.listen)
     except ValueError as exc:
@@ -67,8 +70,10 @@ def _run(args: argparse.Namespace) -> int:
 
     mission = _load(load_mission, args.file)
     out = Path(args.out) if args.out else Path("runs") / mission.name
-    if not args.speedup > 0:
-        raise UsageError(f"--speedup: must be positive, got {args.speedup}")
+    if not 0 < args.speedup < math.inf:
+        raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     if args.lockstep:
         outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr)
     else:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -81,6 +82,10 @@ def _fly(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    if args.time_limit_s is not None and not 0 < args.time_limit_s < math.inf:
+        raise UsageError(f"--time-limit-s: must be positive and finite, got {args.time_limit_s}")
+    if not 0 <= args.gust_mps < math.inf:
+        raise UsageError(f"--gust-mps: must be >= 0 and finite, got {args.gust_mps}")
     time_limit_s = args.time_limit_s or mission.search.time_limit_s
     flight, sysids, config = fly_mission(mission, True, args.gust_mps, time_limit_s, args.quiet)
     comparison = None
@@ -207,8 +212,10 @@ def _up(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     if args.n is not None and not 1 <= args.n <= 250:
         raise UsageError(f"--n: must be between 1 and 250, got {args.n}")
-    if not args.speedup > 0:
-        raise UsageError(f"--speedup: must be positive, got {args.speedup}")
+    if not 0 < args.speedup < math.inf:
+        raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     outputs = []
     for text in args.out or ["127.0.0.1:14550"]:
         try:

@@ -20,6 +20,7 @@ from typing import Any
 
 import pytest
 
+from gcs.cli import main
 from tests.fleet_process import (
     LOOPBACK,
     NEAR_TARGET_MISSION,
@@ -132,6 +133,27 @@ def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: P
     assert not [
         e for e in events if e["kind"] == "PlanSent" and e["system_id"] == 4 and e["t_s"] > lost_at
     ]
+
+
+PAPER = str(ROOT / "missions" / "paper.yaml")
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["run", PAPER, "--lockstep", "--seed", "-1"], "--seed"),
+        # (Each with a second bad option, so that code taking the first value stops there.)
+        (["run", PAPER, "--speedup", "inf", "--seed", "1"], "--speedup"),
+        (["serve", "--mission", PAPER, "--wait-s", "nan", "--listen", "nowhere"], "--wait-s"),
+    ],
+)
+def test_bad_numbers_on_the_command_line_are_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], option: str
+) -> None:
+    # A negative seed crashed the run with a traceback; a NaN wait never ended.
+    assert main([*args, "--out", str(tmp_path)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"gcs: {option}: ")
 
 
 def start_gcs(args: list[str]) -> subprocess.Popen[str]:

@@ -82,6 +82,27 @@ def test_a_collision_is_reported_instead_of_all_routes_flown_and_exits_1(
     assert "all routes flown" not in out
 
 
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["fly", str(FIG6), "--time-limit-s", "nan"], "--time-limit-s"),
+        (["fly", str(FIG6), "--gust-mps", "inf"], "--gust-mps"),
+        # (An out-of-range base port too: a fleet that took the bad value stops there.)
+        (["up", "--mission", str(FIG6), "--seed", "-1", "--base-port", "65535"], "--seed"),
+        (["up", "--mission", str(FIG6), "--speedup", "inf", "--base-port", "65535"], "--speedup"),
+    ],
+)
+def test_bad_numbers_on_the_command_line_are_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], option: str
+) -> None:
+    # These crashed with a traceback (a negative seed, a NaN time limit) or ran for ever.
+    if args[0] == "fly":
+        args = [*args, "--out", str(tmp_path), "--quiet"]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"simfleet: {option}: ")
+
+
 def test_help_names_the_subcommand() -> None:
     result = subprocess.run(
         [sys.executable, "-m", "simfleet.cli", "fly", "--help"], capture_output=True, text=True
