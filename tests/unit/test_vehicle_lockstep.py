@@ -219,3 +219,19 @@ def test_parameters_change_the_simulation_and_refuse_out_of_range(tmp_path: Path
     assert vehicle.params.set("SR_POSITION_HZ", 2.0)
     assert vehicle.telemetry_streams.rate_hz(m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == 2.0
     assert vehicle.telemetry_streams.rate_hz(m.MAVLINK_MSG_ID_LOCAL_POSITION_NED) == 2.0
+
+
+def test_a_host_of_some_of_the_swarms_ids_steps_and_keeps_the_truth_of_those(
+    tmp_path: Path,
+) -> None:
+    # Sized by the swarm, the clearance table broke a host of ids 1-3 of four at once and
+    # one of id 4 alone when writing truth.json.
+    path = tmp_path / "four.yaml"
+    path.write_text(NEAR_TARGET_MISSION.replace("size: 2", "size: 4"))
+    mission = load_mission(path)
+    for ids in ([1, 2, 3], [4]):
+        host = FleetHost(mission, system_ids=ids)
+        host.advance_to(2.0)
+        truth = host.truth()
+        assert set(truth["min_obstacle_clearance_m"]) == {str(i) for i in ids}
+        assert [v.system_id for v in host.vehicles] == ids
