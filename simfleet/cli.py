@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -62,7 +63,12 @@ def fly_mission(
     def progress(time_s: float) -> None:
         print(f"simfleet fly: {label} avoidance: {time_s:.0f} s simulated", file=sys.stderr)
 
-    flight = fly_routes(fleet, time_limit_s, progress=None if quiet else progress)
+    flight = fly_routes(
+        fleet,
+        time_limit_s,
+        progress=None if quiet else progress,
+        obstacles=world_of(mission).obstacles,
+    )
     return flight, sysids, config
 
 
@@ -76,6 +82,10 @@ def _fly(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    if args.time_limit_s is not None and not 0 < args.time_limit_s < math.inf:
+        raise UsageError(f"--time-limit-s: must be positive and finite, got {args.time_limit_s}")
+    if not 0 <= args.gust_mps < math.inf:
+        raise UsageError(f"--gust-mps: must be >= 0 and finite, got {args.gust_mps}")
     time_limit_s = args.time_limit_s or mission.search.time_limit_s
     flight, sysids, config = fly_mission(mission, True, args.gust_mps, time_limit_s, args.quiet)
     comparison = None
@@ -99,12 +109,25 @@ def _fly(args: argparse.Namespace) -> int:
     reached = len(flight.events)
     planned = sum(len(r) for r in routes.values())
     end = flight.tracks[-1, 0, 0]
-    status = "all routes flown" if flight.finished else "time limit reached"
+    collisions = [
+        f"vehicle {sysid} {-gap:.1f} m inside obstacle {k + 1}"
+        for sysid, row in zip(sysids, flight.obstacle_clearance_m, strict=True)
+        for k, gap in enumerate(row)
+        if gap < 0.0
+    ]
+    if collisions:
+        status = "COLLISION: " + ", ".join(collisions)
+    else:
+        status = "all routes flown" if flight.finished else "time limit reached"
     print(
         f"{mission.name}: {status} after {end:.0f} s simulated, "
         f"{reached}/{planned} waypoints reached; wrote {out}/track-*.csv and {out}/tracks.png"
     )
-    return 0
+    if flight.obstacle_clearance_m.size:
+        print(
+            f"  closest approach to an obstacle's edge: {flight.obstacle_clearance_m.min():.1f} m"
+        )
+    return 1 if collisions else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -174,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument(
         "--ids",
         metavar="LIST",
-        help="host only these system ids, e.g. 4 or 1,2,3 (a fleet split over processes)",
+        help="host only these ids of the swarm (1..N), e.g. 4 or 1,2,3 (a fleet over processes)",
     )
     up.add_argument("--truth-out", metavar="FILE", help="write truth.json here on exit")
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
@@ -189,10 +212,10 @@ def _up(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     if args.n is not None and not 1 <= args.n <= 250:
         raise UsageError(f"--n: must be between 1 and 250, got {args.n}")
-    if not args.speedup > 0:
-        raise UsageError(f"--speedup: must be positive, got {args.speedup}")
-    if not 0 < args.base_port <= 65535 - (args.n or mission.swarm.size):
-        raise UsageError(f"--base-port: out of range: {args.base_port}")
+    if not 0 < args.speedup < math.inf:
+        raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     outputs = []
     for text in args.out or ["127.0.0.1:14550"]:
         try:
@@ -207,8 +230,15 @@ def _up(args: argparse.Namespace) -> int:
             raise UsageError(
                 f"--ids: expected a comma-separated list of ids, got {args.ids!r}"
             ) from None
-        if not all(1 <= i <= 250 for i in ids):
-            raise UsageError(f"--ids: ids must be between 1 and 250, got {args.ids!r}")
+        size = args.n or mission.swarm.size
+        if not all(1 <= i <= size for i in ids):
+            raise UsageError(
+                f"--ids: ids must be between 1 and the swarm size {size} "
+                f"(--n, default the mission's swarm.size), got {args.ids!r}"
+            )
+    highest_id = max(ids) if ids else args.n or mission.swarm.size
+    if not 0 < args.base_port <= 65535 - highest_id:
+        raise UsageError(f"--base-port: out of range: {args.base_port}")
     host = FleetHost(mission, args.n, args.seed, ids)
     options = UpOptions(
         speedup=args.speedup,

@@ -23,8 +23,10 @@ import pytest
 from geometry.circles import fitness
 from geometry.frames import GeoOrigin
 from protocol.dialect_module import mavlink
+from simfleet.cli import main
 from tests.fleet_process import (
     LOOPBACK,
+    NEAR_TARGET_MISSION,
     FleetProcess,
     Link,
     free_udp_port,
@@ -317,6 +319,7 @@ def own_processes(
 ) -> Iterator[tuple[Path, dict[str, FleetProcess]]]:
     folder = tmp_path_factory.mktemp("own")
     good = write_mission(folder)
+    four = write_mission(folder, NEAR_TARGET_MISSION.replace("size: 2", "size: 4"), "four.yaml")
     bad = write_mission(folder, "name: x\nswarm: {size: 2}\nbogus_key: 1\n", "bad.yaml")
     taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     taken.bind((LOOPBACK, 0))
@@ -334,6 +337,15 @@ def own_processes(
             truth = folder / f"truth-{int(sig)}.json"
             procs[f"signal {int(sig)}"] = FleetProcess.start(
                 good, n=2, speedup=5, extra=["--truth-out", str(truth)]
+            )
+        for ids in ((1, 2, 3), (4,)):
+            name = ",".join(map(str, ids))
+            procs[f"ids {name}"] = FleetProcess.start(
+                four,
+                ids=ids,
+                speedup=5,
+                extra=["--truth-out", str(folder / f"truth-{name}.json")],
+                timeout_s=60.0,
             )
         yield folder, procs
     finally:
@@ -363,6 +375,33 @@ def test_sigint_and_sigterm_stop_within_a_second_and_write_truth(
         assert data["targets"] == [{"north_m": 0.0, "east_m": 0.0, "radius_m": 250.0}]
         assert set(data["min_obstacle_clearance_m"]) == {"1", "2"}
         assert data["sim_time_s"] > 0
+
+
+def test_a_fleet_split_by_ids_without_n_serves_and_writes_truth_for_its_own_vehicles(
+    own_processes: tuple[Path, dict[str, FleetProcess]],
+) -> None:
+    # The swarm (4) comes from the mission; each process hosts some of its ids.
+    folder, procs = own_processes
+    for name, hosted in (("1,2,3", {"1", "2", "3"}), ("4", {"4"})):
+        proc = procs[f"ids {name}"]
+        assert set(proc.endpoints) == {int(i) for i in hosted}
+        with Link(proc.port(max(proc.endpoints))) as link:
+            link.wait("GLOBAL_POSITION_INT", resend=link.hello)
+        assert proc.stop() == 0, proc.stderr
+        truth = json.loads((folder / f"truth-{name}.json").read_text())
+        assert set(truth["min_obstacle_clearance_m"]) == hosted
+        assert set(truth["obstacle_clearance_m"]) == hosted
+
+
+def test_ids_outside_the_swarm_are_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The mission's swarm has 2 vehicles: id 3 is none of them. (The base port is out of
+    # range too, so that a fleet taking these ids stops at that error instead of serving.)
+    mission = str(write_mission(tmp_path))
+    assert main(["up", "--mission", mission, "--ids", "1,3", "--base-port", "65535"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("simfleet: --ids: ") and "swarm size 2" in line
 
 
 def test_usage_errors_are_one_line_and_exit_2(
