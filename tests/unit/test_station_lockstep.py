@@ -81,17 +81,18 @@ origin: {lat: 55.8721, lon: -4.2882}
 altitude_m: 1228.65
 area: {north_m: [0, 2000], east_m: [0, 2000]}
 swarm: {size: 1, entry: {north_m: -300, east_m: -300}}
-search: {strategy: paper, bits_per_axis: 1, pinpointers: 1, time_limit_s: 1800, seed: 1}
+search: {strategy: paper, bits_per_axis: 1, pinpointers: 1, acceptance_radius_m: 60, time_limit_s: 1800, seed: 1}
 world:
   obstacles:
-    - {north_m: 1500, east_m: 1500, radius_m: 200}
+    - {north_m: 1500, east_m: 1500, radius_m: 120}
 """
 
 
 def test_a_waypoint_inside_an_obstacle_is_given_up_and_the_search_goes_on(tmp_path: Path) -> None:
-    # Grid point (1500, 1500) lies at the obstacle's centre: the vehicle cannot get within
-    # its acceptance radius and, without a watchdog, circled it until the time limit.
     path = tmp_path / "mission.yaml"
+    # Grid point (1500, 1500) lies at the centre of an obstacle (of the largest radius the
+    # loader takes) wider than the acceptance radius: the vehicle cannot reach it and,
+    # without a watchdog, circled it until the time limit.
     path.write_text(GRID_POINT_IN_OBSTACLE)
     outcome = run_lockstep(load_mission(path), tmp_path / "run", plot=False)
     events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").open()]
