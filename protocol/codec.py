@@ -9,7 +9,9 @@ transport needs:
   ``pack`` alone does not; only its ``send`` does).
 - ``decode_datagram(data)`` decodes every frame of one datagram on its own:
   nothing is carried over to the next datagram, so a truncated frame cannot
-  poison what follows. It never raises. Frames that cannot be used (garbage
+  poison what follows. ``decode_frames(data)`` also says where a frame cut
+  off by the end of the data starts, for a caller that joins it to the
+  sender's next datagram (``Node`` does). It never raises. Frames that cannot be used (garbage
   bytes, bad CRC, bad length or flags, truncated, unknown message id) are
   counted in ``bad_count`` and skipped; after a bad frame the scan resyncs
   on the next start-of-frame byte, as MAVLink's C parser does.
@@ -122,17 +124,38 @@ class Codec:
 
     def decode_datagram(self, data: bytes) -> list[MAVLinkMessage]:
         """Every valid frame in ``data``, in order. Never raises; counts bad frames."""
+        out, _ = self._scan(data, keep_tail=False)
+        return out
+
+    def decode_frames(self, data: bytes) -> tuple[list[MAVLinkMessage], int]:
+        """Like ``decode_datagram``, but a frame cut off by the end of ``data`` is kept.
+
+        Returns the frames and the index where an unfinished frame starts
+        (``len(data)`` if there is none). The bytes from there on are not
+        counted bad: the caller keeps them and puts them before the next
+        datagram from the same sender (a serial-to-UDP bridge cuts frames).
+        """
+        return self._scan(data, keep_tail=True)
+
+    def _scan(self, data: bytes, *, keep_tail: bool) -> tuple[list[MAVLinkMessage], int]:
         if type(data) is not bytes:
             data = bytes(data)
         out: list[MAVLinkMessage] = []
         n = len(data)
         i = 0
         bad = 0
+        # A start byte whose frame runs past the end: the tail, unless a whole
+        # frame is found behind it (then it was a false start). ``bad_before_tail``
+        # is the count without it and what the scan found inside it.
+        tail = n
+        bad_before_tail = 0
         decode = self._decode
         while i < n:
             stx = data[i]
             if stx == _STX_V2:
                 if n - i < _V2_OVERHEAD:
+                    if tail == n:
+                        tail, bad_before_tail = i, bad
                     bad += 1
                     break
                 flags = data[i + 2]
@@ -145,6 +168,8 @@ class Codec:
                     end += _SIGNATURE_LEN
             elif stx == _STX_V1:
                 if n - i < _V1_OVERHEAD:
+                    if tail == n:
+                        tail, bad_before_tail = i, bad
                     bad += 1
                     break
                 end = i + data[i + 1] + _V1_OVERHEAD
@@ -155,6 +180,8 @@ class Codec:
             if end > n:
                 # Truncated frame: its bytes may hide a whole frame behind a
                 # false start byte, so look again one byte on.
+                if tail == n:
+                    tail, bad_before_tail = i, bad
                 bad += 1
                 i = self._resync(data, i + 1)
                 continue
@@ -168,12 +195,17 @@ class Codec:
                 bad += 1
                 i = end
                 continue
+            tail = n  # a whole frame after a truncated start: that start was false
             out.append(msg)
             i = end
+        if keep_tail and tail < n:
+            bad = bad_before_tail
+        else:
+            tail = n
         if bad:
             self.bad_count += bad
         self.received_count += len(out)
-        return out
+        return out, tail
 
     @staticmethod
     def _resync(data: bytes, start: int) -> int:

@@ -7,23 +7,38 @@ returns. The node owns a ``Codec`` and a list of ``Microservice`` objects.
 
 Receiving (``receive_datagram``): every frame of the datagram is decoded on
 its own; the source address is recorded as a peer, and the frame's
-``srcSystem`` as reachable at that address. A message whose
-``target_system`` is nonzero and not ours is dropped (``dropped_by_target``),
-as is one whose ``target_component`` is neither 0 (broadcast), nor our
-component, nor (for the autopilot, component 1) 1. Everything else goes to
-every service, in the order they were added. ``accept_any_target=True``
-switches the filter off (a sniffer, a bridge).
+(``srcSystem``, ``srcComponent``) as heard at that address. A frame that
+repeats the previous one from the same (system, component), from the same
+address, with the same sequence number and CRC is a link duplicate and is
+dropped (``duplicates``); two stations sharing ids on two ports are not
+mistaken for one. A datagram that ends inside a frame (a serial-to-UDP
+bridge cuts frames anywhere) leaves that tail aside, per address (at most
+``MAX_TAILS`` addresses, each tail shorter than one frame), to be put
+before the next datagram from there. A message whose ``target_system`` is
+nonzero and not ours is dropped (``dropped_by_target``), as is one whose
+``target_component`` is neither 0 (broadcast), nor our component, nor (for
+the autopilot, component 1) 1. Everything else goes to every service, in
+the order they were added. ``accept_any_target=True`` switches the filter
+off (a sniffer, a bridge).
 
-Sending (``datagrams_to_send``): each message a service queued is encoded as
-one frame per datagram with the node's own system/component ids. A message
-with a nonzero ``target_system`` whose system was last heard from a known,
-recent address goes there only (unicast); anything else is returned with the
-address ``None``, which means "every recently heard peer and every
-configured output" (``broadcast_addresses``).
+Sending (``datagrams_to_send``): each message a service queued is encoded on
+its own as one frame per datagram with the node's own system/component ids;
+one that cannot be encoded (a field out of its type's range) is dropped,
+counted (``unencodable``) and logged once per message type, and the rest of
+the flush goes out. Routing follows the MAVLink routing rules: a message
+with a nonzero ``target_system`` and ``target_component`` goes to every
+address the (system, component) was heard from within ``peer_timeout_s``;
+with ``target_component`` 0, or when that component was not heard, to every
+recent address the system was heard from (a companion computer (1, 191) on
+another port than its autopilot (1, 1), two ground stations on system 255);
+anything else is returned with the address ``None``, which means "every
+recently heard peer and every configured output" (``broadcast_addresses``).
 """
 
 from __future__ import annotations
 
+import logging
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,8 +49,14 @@ from protocol.service import Microservice
 Address = tuple[str, int]
 """Where a datagram comes from or goes to: (host, port)."""
 
+log = logging.getLogger(__name__)
+
 DEFAULT_PEER_TIMEOUT_S = 10.0
 MAV_COMP_ID_AUTOPILOT1 = 1
+#: Addresses whose datagram ended inside a frame, kept at once (the oldest go first).
+MAX_TAILS = 64
+#: What encoding a message with a field its type cannot hold raises.
+_ENCODE_ERRORS = (struct.error, OverflowError, TypeError, ValueError)
 
 
 @dataclass
@@ -50,17 +71,30 @@ class NodeCounters:
     """Unusable frames or garbage runs in received datagrams."""
     dropped_by_target: int = 0
     """Frames decoded but addressed to another system or component."""
+    duplicates: int = 0
+    """Frames dropped as a repeat of the previous frame from the same sender."""
+    unencodable: int = 0
+    """Messages a service queued that could not be encoded (dropped)."""
     datagrams_received: int = 0
     datagrams_sent: int = 0
 
 
 @dataclass
 class Peer:
-    """An address we heard from, when, and which systems spoke from there."""
+    """An address we heard from, and when."""
 
     address: Address
     last_heard_s: float
-    system_ids: set[int] = field(default_factory=set)
+
+
+@dataclass
+class _Source:
+    """One (system, component) heard: from where and when, and its last frame."""
+
+    addresses: dict[Address, float] = field(default_factory=dict)
+    seq: int = -1
+    crc: int | None = None
+    last_from: Address | None = None
 
 
 # Per message class: (has target_system, has target_component). Filled lazily.
@@ -97,7 +131,10 @@ class Node:
         self.accept_any_target = accept_any_target
         self.counters = NodeCounters()
         self.peers: dict[Address, Peer] = {}
-        self._route: dict[int, Address] = {}
+        self._sources: dict[tuple[int, int], _Source] = {}
+        self._sources_of_system: dict[int, list[_Source]] = {}
+        self._tails: dict[Address, bytes] = {}
+        self._unencodable_logged: set[str] = set()
         self._components = (
             frozenset({0, component_id, MAV_COMP_ID_AUTOPILOT1})
             if component_id == MAV_COMP_ID_AUTOPILOT1
@@ -117,11 +154,22 @@ class Node:
         counters.datagrams_received += 1
         codec = self.codec
         bad_before = codec.bad_count
-        msgs = codec.decode_datagram(data)
+        if addr is None:
+            msgs = codec.decode_datagram(data)
+        else:
+            tails = self._tails
+            if tails:
+                tail = tails.pop(addr, None)
+                if tail is not None:
+                    data = tail + data
+            msgs, end = codec.decode_frames(data)
+            if end < len(data):
+                if len(tails) >= MAX_TAILS:
+                    del tails[next(iter(tails))]
+                tails[addr] = bytes(data[end:])
         counters.bad += codec.bad_count - bad_before
         if not msgs:
             return
-        peer: Peer | None = None
         if addr is not None:
             peer = self.peers.get(addr)
             if peer is None:
@@ -131,13 +179,23 @@ class Node:
         my_sys = self.system_id
         comps = self._components
         services = self.services
+        sources = self._sources
         check = not self.accept_any_target
         for msg in msgs:
-            src = msg._header.srcSystem
-            if peer is not None:
-                if src not in peer.system_ids:
-                    peer.system_ids.add(src)
-                self._route[src] = peer.address
+            header = msg._header
+            key = (header.srcSystem, header.srcComponent)
+            source = sources.get(key)
+            if source is None:
+                source = sources[key] = _Source()
+                self._sources_of_system.setdefault(key[0], []).append(source)
+            elif header.seq == source.seq and msg._crc == source.crc and addr == source.last_from:
+                counters.duplicates += 1
+                continue
+            source.seq = header.seq
+            source.crc = msg._crc
+            source.last_from = addr
+            if addr is not None:
+                source.addresses[addr] = now_s
             if check:
                 has_sys, has_comp = _target_fields(type(msg))
                 if has_sys:
@@ -182,24 +240,44 @@ class Node:
         else:
             return out  # nothing queued: the common case after a delivery
         encode = self.codec.encode
-        route = self._route
+        routed = bool(self._sources)
+        frames = 0
         for service in services:
             queued = service._outbox
             if not queued:
                 continue
             service._outbox = []
             for msg in queued:
-                dest: Address | None = None
-                if route and _target_fields(type(msg))[0]:
-                    tsys = msg.target_system
-                    if tsys:
-                        dest = self._route_to(tsys)
-                out.append((encode(msg), dest))
-        n = len(out)
-        if n:
-            self.counters.sent += n
-            self.counters.datagrams_sent += n
+                try:
+                    frame = encode(msg)
+                except _ENCODE_ERRORS as exc:
+                    self._drop_unencodable(msg, exc)
+                    continue
+                frames += 1
+                if routed and _target_fields(type(msg))[0] and msg.target_system:
+                    has_comp = _target_fields(type(msg))[1]
+                    dests = self.addresses_of(
+                        msg.target_system, msg.target_component if has_comp else 0
+                    )
+                    if dests:
+                        for dest in dests:
+                            out.append((frame, dest))
+                        continue
+                out.append((frame, None))
+        self.counters.sent += frames
+        self.counters.datagrams_sent += len(out)
         return out
+
+    def _drop_unencodable(self, msg: Any, exc: Exception) -> None:
+        self.counters.unencodable += 1
+        kind = msg.get_type()
+        if kind not in self._unencodable_logged:
+            self._unencodable_logged.add(kind)
+            log.warning(
+                "system %d: %s cannot be encoded (%s); dropped, and so is every later "
+                "one that cannot (counters.unencodable), the rest is sent",
+                self.system_id, kind, exc,
+            )  # fmt: skip
 
     def take_events(self) -> list[Any]:
         """Drain the events of every service, service by service."""
@@ -230,15 +308,24 @@ class Node:
                 dests.append(out)
         return dests
 
-    def address_of(self, system_id: int) -> Address | None:
-        """The address ``system_id`` was last heard from, if still recent."""
-        return self._route_to(system_id)
+    def addresses_of(self, system_id: int, component_id: int = 0) -> list[Address]:
+        """Where a message for (``system_id``, ``component_id``) goes; [] if not heard.
 
-    def _route_to(self, system_id: int) -> Address | None:
-        addr = self._route.get(system_id)
-        if addr is None:
-            return None
+        Every address the (system, component) was heard from within
+        ``peer_timeout_s``; for component 0, or one not heard, every such
+        address of any component of the system.
+        """
         now = self.now_s
-        if now is not None and self.peers[addr].last_heard_s < now - self.peer_timeout_s:
-            return None
-        return addr
+        horizon = -float("inf") if now is None else now - self.peer_timeout_s
+        if component_id:
+            source = self._sources.get((system_id, component_id))
+            if source is not None:
+                found = [a for a, t in source.addresses.items() if t >= horizon]
+                if found:
+                    return found
+        found = []
+        for source in self._sources_of_system.get(system_id, ()):
+            for a, t in source.addresses.items():
+                if t >= horizon and a not in found:
+                    found.append(a)
+        return found

@@ -62,11 +62,13 @@ def test_loss_drops_about_its_share() -> None:
     assert net.counters.lost + net.counters.delivered == 1000
 
 
-def test_duplication_delivers_some_twice() -> None:
+def test_duplication_delivers_some_twice_and_the_node_drops_the_repeats() -> None:
     net, _, receiver = two_nodes(LinkProfile(duplicate=0.2), count=500)
     net.advance_to(10.0)
-    numbers = [n for _, _, n in receiver.arrivals]
-    assert set(numbers) == set(range(500)) and 50 < len(numbers) - 500 < 150
+    twice = net.counters.delivered - 500
+    assert 50 < twice < 150 and net.counters.duplicated == twice
+    assert net.node_at(B).counters.duplicates == twice
+    assert [n for _, _, n in receiver.arrivals] == list(range(500))
 
 
 def test_reordering_lets_later_datagrams_overtake() -> None:

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Any
+
+import pytest
 
 from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
-from protocol.node import Node
+from protocol.node import MAX_TAILS, Node
 from protocol.service import Microservice
 
 GCS = ("127.0.0.1", 14550)
 OTHER_GCS = ("127.0.0.1", 14540)
+AUTOPILOT = ("127.0.0.1", 14601)
+COMPANION = ("127.0.0.1", 14701)
 
 
 class Recorder(Microservice):
@@ -115,10 +120,10 @@ def test_peers_are_forgotten_after_the_peer_timeout() -> None:
     node = Node(1, 1, [rec], peer_timeout_s=5.0)
     node.receive_datagram(Codec(255, 190).encode(heartbeat()), GCS, 0.0)
     assert node.recent_peers(4.9) == [GCS]
-    assert node.address_of(255) == GCS
+    assert node.addresses_of(255) == [GCS]
     assert node.recent_peers(5.1) == []
     node.now_s = 5.1
-    assert node.address_of(255) is None
+    assert node.addresses_of(255) == []
 
 
 def test_timer_is_the_earliest_over_services_and_only_due_services_wake() -> None:
@@ -138,3 +143,110 @@ def test_garbage_is_counted_bad_and_nothing_is_dispatched() -> None:
     node.receive_datagram(b"\xfd\x09garbage-and-more", GCS, 0.0)
     assert rec.seen == [] and node.counters.bad >= 1
     assert node.peers == {}  # nothing valid: no peer recorded
+
+
+def distance_sensor(max_cm: int) -> MAVLinkMessage:
+    return mavlink.MAVLink_distance_sensor_message(0, 1, max_cm, 100, 0, 0, 0, 255)
+
+
+def test_a_message_that_cannot_be_encoded_drops_alone_and_is_logged_once(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    rec.send(heartbeat())
+    rec.send(distance_sensor(70_000))  # max_distance is uint16
+    rec.send(heartbeat())
+    rec.send(distance_sensor(80_000))
+    with caplog.at_level(logging.WARNING, logger="protocol.node"):
+        out = node.datagrams_to_send(0.0)
+    decoded = [Codec(255, 190).decode_datagram(data)[0].get_type() for data, _ in out]
+    assert decoded == ["HEARTBEAT", "HEARTBEAT"]
+    assert node.counters.unencodable == 2 and node.counters.sent == 2
+    assert len([r for r in caplog.records if "DISTANCE_SENSOR" in r.getMessage()]) == 1
+
+
+def test_a_repeated_frame_is_a_link_duplicate_and_is_dropped() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    gcs = Codec(255, 190)
+    frame = gcs.encode(heartbeat())
+    node.receive_datagram(frame, GCS, 0.0)
+    node.receive_datagram(frame, GCS, 0.1)  # the link delivered it twice
+    node.receive_datagram(gcs.encode(heartbeat()), GCS, 0.2)  # same content, next seq
+    node.receive_datagram(Codec(255, 191).encode(heartbeat()), GCS, 0.3)  # other component
+    assert len(rec.seen) == 3 and node.counters.duplicates == 1
+
+
+def companion_and_autopilot() -> Node:
+    """A GCS node that heard the autopilot (1, 1) and a companion (1, 191) on two ports."""
+    gcs = Node(255, 190, [Recorder()])
+    gcs.receive_datagram(Codec(1, 1).encode(heartbeat()), AUTOPILOT, 0.0)
+    gcs.receive_datagram(Codec(1, 191).encode(heartbeat()), COMPANION, 0.1)
+    return gcs
+
+
+def test_unicast_goes_to_the_target_component_not_to_whoever_of_its_system_spoke_last() -> None:
+    gcs = companion_and_autopilot()
+    assert gcs.addresses_of(1, 1) == [AUTOPILOT]
+    assert gcs.addresses_of(1, 191) == [COMPANION]
+    rec = gcs.services[0]
+    assert isinstance(rec, Recorder)
+    rec.send(command(1, 1))
+    rec.send(command(1, 0))  # any component of system 1: every address it was seen at
+    rec.send(command(1, 154))  # a component never heard: the system's addresses
+    dests = [dest for _, dest in gcs.datagrams_to_send(0.2)]
+    assert dests == [AUTOPILOT, AUTOPILOT, COMPANION, AUTOPILOT, COMPANION]
+    assert gcs.counters.sent == 3 and gcs.counters.datagrams_sent == 5
+
+
+def test_two_stations_on_system_255_each_get_what_targets_their_component() -> None:
+    vehicle = Node(1, 1, [rec := Recorder()])
+    vehicle.receive_datagram(Codec(255, 190).encode(heartbeat()), GCS, 0.0)
+    vehicle.receive_datagram(Codec(255, 191).encode(heartbeat()), OTHER_GCS, 0.1)
+    rec.send(mavlink.MAVLink_mission_ack_message(255, 190, 0, 0))
+    assert [dest for _, dest in vehicle.datagrams_to_send(0.2)] == [GCS]
+    # Both stations as (255, 190), QGroundControl's and this station's default: both get it.
+    vehicle.receive_datagram(Codec(255, 190).encode(heartbeat()), OTHER_GCS, 0.3)
+    rec.send(mavlink.MAVLink_mission_ack_message(255, 190, 0, 0))
+    assert sorted(dest for _, dest in vehicle.datagrams_to_send(0.4)) == sorted([GCS, OTHER_GCS])
+
+
+def test_a_route_expires_with_the_peer_timeout() -> None:
+    gcs = Node(255, 190, [Recorder()], peer_timeout_s=5.0)
+    gcs.receive_datagram(Codec(1, 1).encode(heartbeat()), AUTOPILOT, 0.0)
+    gcs.receive_datagram(Codec(1, 1).encode(heartbeat()), COMPANION, 4.0)  # moved port
+    gcs.now_s = 4.5
+    assert gcs.addresses_of(1, 1) == [AUTOPILOT, COMPANION]
+    gcs.now_s = 6.0
+    assert gcs.addresses_of(1, 1) == [COMPANION]
+
+
+def test_a_frame_cut_across_two_datagrams_is_put_back_together() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    gcs = Codec(255, 190)
+    first, second = gcs.encode(heartbeat()), gcs.encode(command(1, 1))
+    data = first + second
+    cut = len(first) + 7
+    node.receive_datagram(data[:cut], GCS, 0.0)
+    assert [m.get_type() for m in rec.seen] == ["HEARTBEAT"]
+    node.receive_datagram(data[cut:], GCS, 0.01)
+    assert [m.get_type() for m in rec.seen] == ["HEARTBEAT", "COMMAND_LONG"]
+    assert node.counters.bad == 0
+
+
+def test_a_tail_joins_only_its_own_senders_next_datagram_and_never_costs_a_frame() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    gcs = Codec(255, 190)
+    frame = gcs.encode(command(1, 1))
+    node.receive_datagram(frame[:5], GCS, 0.0)
+    node.receive_datagram(frame[5:], OTHER_GCS, 0.0)  # another sender: no join
+    assert rec.seen == []
+    node.receive_datagram(b"\xfd\x30\x00", GCS, 0.1)  # a stale start after the first part
+    node.receive_datagram(gcs.encode(heartbeat()), GCS, 0.2)
+    assert [m.get_type() for m in rec.seen] == ["HEARTBEAT"]
+    for port in range(2 * MAX_TAILS):
+        node.receive_datagram(frame[:5], ("127.0.0.1", 20000 + port), 0.3)
+    assert len(node._tails) == MAX_TAILS
