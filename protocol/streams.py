@@ -15,6 +15,12 @@ Rates then change by:
   on purpose: a generic tool asking for "all streams at 4 Hz" must not slow
   the search's sensor feed; only SET_MESSAGE_INTERVAL changes them.
 
+Every rate is capped at ``max_rate_hz`` (``MAX_RATE_HZ``, 50 Hz, by default):
+a faster request is served at the cap, as ArduPilot caps a stream at its
+scheduler's rate and PX4 at its link's; a 1 us interval would otherwise send
+a message every microsecond to every peer. MESSAGE_INTERVAL's ``interval_us``
+is an int32: an interval over 2147 s reads as 2147483647 us.
+
 The scheduler tells the caller what is due (``due(now_s)``) and when it next
 wants waking (``get_timer()``). Hosted in a ``Node``, its ``handle_timer``
 either builds and sends the due messages itself through a ``build``
@@ -40,6 +46,10 @@ from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.service import Microservice
 
 m = mavlink
+
+MAX_RATE_HZ = 50.0
+"""The fastest a stream may run unless the scheduler is given another cap."""
+_INT32_MAX = 2**31 - 1
 
 DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
     m.MAV_DATA_STREAM_RAW_SENSORS: (
@@ -104,14 +114,22 @@ class StreamScheduler(Microservice):
         *,
         start_s: float = 0.0,
         phase: float = 0.0,
+        max_rate_hz: float = MAX_RATE_HZ,
     ) -> None:
         """``phase`` (0..1): each stream's first message comes that fraction of its own
         interval after ``start_s``; many vehicles given different phases spread their
-        telemetry over the period instead of all sending at once."""
+        telemetry over the period instead of all sending at once. ``max_rate_hz``:
+        the cap on every rate (Hz, finite)."""
         super().__init__()
+        if not (0 < max_rate_hz < math.inf):
+            raise ValueError(f"max_rate_hz must be positive and finite, got {max_rate_hz}")
         self.build = build
+        self.max_rate_hz = max_rate_hz
+        self._min_interval_s = 1.0 / max_rate_hz
         self._streams: dict[int, _Stream] = {}
         for msg_id, hz in defaults_hz.items():
+            if hz > max_rate_hz:
+                raise ValueError(f"default rate {hz} Hz of {msg_id} above {max_rate_hz} Hz")
             interval = _interval(float(hz))
             first_s = start_s + phase * interval if interval is not None else start_s
             self._streams[int(msg_id)] = _Stream(float(hz), interval, first_s)
@@ -130,30 +148,36 @@ class StreamScheduler(Microservice):
         return 1.0 / s.interval_s
 
     def interval_us(self, msg_id: int) -> int:
-        """MESSAGE_INTERVAL convention: interval in us, -1 when off, 0 when not offered."""
+        """MESSAGE_INTERVAL convention: interval in us, -1 when off, 0 when not offered.
+
+        Always an int32: a running stream reads 1..2147483647 us (saturated).
+        """
         s = self._streams.get(msg_id)
         if s is None:
             return 0
         if s.interval_s is None:
             return -1
-        return round(s.interval_s * 1e6)
+        return min(_INT32_MAX, max(1, round(s.interval_s * 1e6)))
 
     def rates_hz(self) -> dict[int, float]:
         return {msg_id: self.rate_hz(msg_id) for msg_id in self._streams}
 
     # -- changes ----------------------------------------------------------------
     def set_rate_hz(self, msg_id: int, rate_hz: float, now_s: float) -> bool:
-        """Set the rate (0 stops it); False if the message is not offered."""
+        """Set the rate (0 stops it; capped at ``max_rate_hz``); False if not offered."""
         s = self._streams.get(msg_id)
         if s is None or not (rate_hz >= 0 and math.isfinite(rate_hz)):
             return False
-        s.interval_s = _interval(rate_hz)
+        s.interval_s = _interval(min(rate_hz, self.max_rate_hz))
         s.next_s = now_s
         self._next_due_s = self._earliest()
         return True
 
     def set_message_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
-        """SET_MESSAGE_INTERVAL semantics; False if not offered or the interval is invalid."""
+        """SET_MESSAGE_INTERVAL semantics; False if not offered or the interval is invalid.
+
+        An interval shorter than ``1 / max_rate_hz`` is served at the cap.
+        """
         s = self._streams.get(msg_id)
         if s is None or not math.isfinite(interval_us):
             return False
@@ -162,7 +186,7 @@ class StreamScheduler(Microservice):
         elif interval_us == 0:
             s.interval_s = _interval(s.default_hz)
         elif interval_us > 0:
-            s.interval_s = interval_us * 1e-6
+            s.interval_s = max(interval_us * 1e-6, self._min_interval_s)
         else:
             return False
         s.next_s = now_s

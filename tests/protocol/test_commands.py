@@ -129,6 +129,36 @@ def test_set_message_interval_changes_rate() -> None:
     assert ack.result == m.MAV_RESULT_DENIED
 
 
+def test_message_interval_of_a_slow_stream_saturates_and_always_encodes() -> None:
+    gpi = m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    streams = StreamScheduler({gpi: 5.0})
+    server = CommandServer(streams=streams)
+    # 3000 s: above int32's 2147 s of microseconds; an SR_*_HZ of 0.0003 gives the same.
+    for interval_us in (3e9, 3e30):
+        (ack,) = answer(server, long(m.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, interval_us))
+        assert ack.result == m.MAV_RESULT_ACCEPTED
+        ack, interval = answer(server, long(m.MAV_CMD_GET_MESSAGE_INTERVAL, gpi))
+        assert ack.result == m.MAV_RESULT_ACCEPTED and interval.interval_us == 2**31 - 1
+        Codec(1, 1).encode(interval)
+    assert streams.set_rate_hz(gpi, 0.0003, 0.0)
+    assert streams.interval_us(gpi) == 2**31 - 1
+
+
+def test_set_message_interval_faster_than_the_cap_runs_at_the_cap() -> None:
+    gpi = m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    streams = StreamScheduler({gpi: 5.0}, max_rate_hz=50.0)
+    server = CommandServer(streams=streams)
+    for interval_us in (1.0, 1e-12, 0.4, 19_999):
+        (ack,) = answer(server, long(m.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, interval_us))
+        assert ack.result == m.MAV_RESULT_ACCEPTED
+        ack, interval = answer(server, long(m.MAV_CMD_GET_MESSAGE_INTERVAL, gpi))
+        assert interval.interval_us == 20_000  # never 0 ("not available") for a running stream
+        due = [t for t in range(1000) if gpi in streams.due(t * 0.001)]
+        assert len(due) <= 51
+    assert streams.set_rate_hz(gpi, 65535.0, 0.0)  # REQUEST_DATA_STREAM's uint16 rate
+    assert streams.rate_hz(gpi) == 50.0
+
+
 def test_set_message_interval_without_a_scheduler_is_unsupported() -> None:
     (ack,) = answer(CommandServer(), long(m.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 100_000))
     assert ack.result == m.MAV_RESULT_UNSUPPORTED
