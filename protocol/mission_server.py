@@ -421,12 +421,7 @@ class MissionServer(Microservice):
             return
         seq = int(msg.seq)
         if not self._change_current(seq):
-            text = f"MISSION_SET_CURRENT: no item {seq} (mission has {len(self._items)})"
-            self._send(
-                mavlink.MAVLink_statustext_message(
-                    mavlink.MAV_SEVERITY_WARNING, text.encode()[:50], 0, 0
-                )
-            )
+            self._send_text(f"MISSION_SET_CURRENT: no item {seq} (mission has {len(self._items)})")
 
     # -- internals ---------------------------------------------------------------------
     def _for_me(self, msg: MAVLinkMessage) -> bool:

@@ -10,7 +10,8 @@ PARAM_REQUEST_READ by index (``param_index`` >= 0) or by id (-1), and
 PARAM_SET with a range check: accepted or refused, it then broadcasts the
 parameter's current value (so a refused set shows the old value), and raises
 ``ParamChanged`` / ``ParamSetRefused``. Unknown ids and indices get no
-answer, as the protocol says; the client times out.
+PARAM_VALUE, as the protocol says (the client times out), but a STATUSTEXT
+warning naming them, as PX4 sends, so the operator sees why.
 
 Integer parameters on the wire. PARAM_VALUE and PARAM_SET carry a float;
 MAVLink has two conventions for integer types: *bytewise* (the integer's
@@ -22,9 +23,10 @@ autopilot that is not ArduPilot (ours is MAV_AUTOPILOT_GENERIC); C cast is
 available with ``int_encoding=ParamEncoding.C_CAST`` on both twins. REAL32
 parameters are plain floats either way, which is why the vehicle's tunables
 should be REAL32 (MAVProxy, being ArduPilot-minded, shows bytewise integers
-as odd tiny floats). Bytewise integer values whose bit pattern is a
-signalling NaN (int32 -8388607..-4194305 and above 2139095040) cannot pass
-through a Python float unchanged and are refused.
+as odd tiny floats). Integer values whose 32-bit pattern is a signalling
+NaN (int32 -8388607..-4194305 and 2139095041..2143289343, the same bit
+patterns as uint32) cannot pass through a Python float unchanged (it
+quiets them), so ``ParamStore`` refuses them as defaults and as values.
 
 ``ParamClient`` (GCS) lists all parameters (re-requesting missing indices by
 PARAM_REQUEST_READ), reads one, and sets one with re-sends until the
@@ -45,6 +47,7 @@ from protocol.service import Microservice
 m = mavlink
 
 PARAM_ID_LEN = 16
+_F32_EXPONENT, _F32_QUIET, _F32_MANTISSA = 0x7F800000, 0x00400000, 0x007FFFFF
 PARAM_CAPABILITIES = m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | (
     m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 )
@@ -77,6 +80,19 @@ def float32(value: float) -> float:
         return float(_F32.unpack(_F32.pack(value))[0])
     except OverflowError:
         return math.copysign(math.inf, value)
+
+
+def _signalling_nan_bits(value: int, param_type: int) -> bool:
+    """Whether the bytewise float of ``value`` (an int of ``param_type``) is a signalling NaN."""
+    spec = _INT_TYPES[param_type]
+    if struct.calcsize(spec[0]) < 4:
+        return False  # the padding zeroes the exponent's top byte
+    (bits,) = struct.unpack("<I", struct.pack(spec[0], value))
+    return (
+        bits & _F32_EXPONENT == _F32_EXPONENT
+        and bool(bits & _F32_MANTISSA)
+        and not (bits & _F32_QUIET)
+    )
 
 
 def encode_value(value: ParamValueT, param_type: int, encoding: ParamEncoding) -> float:
@@ -196,14 +212,17 @@ class ParamStore:
 
     @staticmethod
     def accepts(p: Param, value: ParamValueT) -> bool:
-        """Whether ``value`` is valid for ``p``: finite, in range, integral for int types."""
+        """Whether ``value`` is valid for ``p``: finite, in range, integral for int types,
+        and for int types not a signalling NaN on the wire (see the module docstring)."""
         if isinstance(value, bool):
             value = int(value)
         if not isinstance(value, int | float) or math.isnan(value):
             return False
         if p.is_int and (math.isinf(value) or value != int(value)):
             return False
-        return p.min_value <= value <= p.max_value
+        if not p.min_value <= value <= p.max_value:
+            return False
+        return not (p.is_int and _signalling_nan_bits(int(value), p.param_type))
 
     def set(self, name: str, value: ParamValueT) -> bool:
         """Set ``name`` to ``value`` if valid (hook called on a change); False if refused."""
@@ -249,6 +268,13 @@ class ParamServer(Microservice):
         self.store = store
         self.int_encoding = int_encoding
 
+    @property
+    def capabilities(self) -> int:
+        """The AUTOPILOT_VERSION capability bits this server supports (its int encoding)."""
+        if self.int_encoding is ParamEncoding.BYTEWISE:
+            return PARAM_CAPABILITIES
+        return m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+
     def value_message(self, p: Param) -> MAVLinkMessage:
         return m.MAVLink_param_value_message(
             encode_id(p.name),
@@ -271,14 +297,20 @@ class ParamServer(Microservice):
     def handle_param_request_read(self, msg: MAVLinkMessage, now_s: float) -> None:
         if msg.param_index >= 0:
             p = self.store.by_index(msg.param_index)
+            if p is None:
+                self._send_text(f"unknown param index {msg.param_index}")
+                return
         else:
             p = self.store.get(msg.param_id)
-        if p is not None:
-            self._send(self.value_message(p))
+            if p is None:
+                self._send_text(f"unknown param {msg.param_id}")
+                return
+        self._send(self.value_message(p))
 
     def handle_param_set(self, msg: MAVLinkMessage, now_s: float) -> None:
         p = self.store.get(msg.param_id)
         if p is None:
+            self._send_text(f"unknown param {msg.param_id}: not set")
             return
         value = decode_value(msg.param_value, p.param_type, self.int_encoding)
         ok = value is not None and (

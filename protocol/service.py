@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from protocol.dialect_module import MAVLinkMessage
+from protocol.dialect_module import MAVLinkMessage, mavlink
 
 Handler = Callable[[MAVLinkMessage, float], None]
 
@@ -60,6 +60,11 @@ class Microservice:
 
     def _send(self, msg: MAVLinkMessage) -> None:
         self._outbox.append(msg)
+
+    def _send_text(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
+        """Tell the operator: STATUSTEXT (ASCII, cut to the field's 50 characters)."""
+        data = text.encode("ascii", "replace")[:50]
+        self._send(mavlink.MAVLink_statustext_message(severity, data, 0, 0))
 
     def _emit(self, event: Any) -> None:
         self._events.append(event)

@@ -23,14 +23,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from geometry.frames import GeoOrigin
-from protocol.commands import AutopilotInfo, CommandServer
+from protocol.commands import DEFAULT_CAPABILITIES, AutopilotInfo, CommandServer
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_items import MissionItem
 from protocol.mission_server import CurrentChanged, MissionCleared, MissionReplaced, MissionServer
 from protocol.node import Node
 from protocol.params import ParamServer, ParamStore
-from protocol.streams import StreamScheduler
+from protocol.streams import MAX_RATE_HZ, StreamScheduler
 from simfleet.flight_control import PidGains
 from simfleet.guidance import Waypoint
 from simfleet.sim import Fleet, Telemetry, VehicleConfig
@@ -149,8 +149,9 @@ class MavlinkVehicle(Node):
         self.telemetry_streams = _Telemetry(self._build, phase=stream_phase)
         self.params = ParamStore()
         self._declare_params()
+        param_server = ParamServer(self.params)
         self.commands = CommandServer(
-            AutopilotInfo(uid=system_id),
+            AutopilotInfo(DEFAULT_CAPABILITIES | param_server.capabilities, uid=system_id),
             streams=self.telemetry_streams,
             set_mission_current=self.mission.do_set_mission_current,
             providers={m.MAVLINK_MSG_ID_HOME_POSITION: lambda _req, _now: self._home()},
@@ -161,7 +162,7 @@ class MavlinkVehicle(Node):
             [
                 self.heartbeat,
                 self.commands,
-                ParamServer(self.params),
+                param_server,
                 self.mission,
                 self.telemetry_streams,
             ],
@@ -265,7 +266,7 @@ class MavlinkVehicle(Node):
                 name,
                 DEFAULT_RATES_HZ[msg_id],
                 min_value=0.0,
-                max_value=50.0,
+                max_value=MAX_RATE_HZ,
                 on_change=self._rate_setter(msg_id),
                 description="stream rate, Hz (0 stops it)",
             )
@@ -318,7 +319,7 @@ class MavlinkVehicle(Node):
                     s.north_m + s.velocity_north_mps * lag_s,
                     s.east_m + s.velocity_east_mps * lag_s,
                     -(s.down_m + s.velocity_down_mps * lag_s),
-                    int(now_s * 1000.0),
+                    time_boot_ms(now_s),
                 )
             _, _, north_m, east_m, alt_m, t_ms = k
             if msg_id == _GPI:
@@ -346,7 +347,8 @@ class MavlinkVehicle(Node):
                 )]  # fmt: skip
             return [m.MAVLink_system_time_message(0, t_ms)]
         if msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
-            return [m.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)]
+            # No battery is simulated: voltage UINT16_MAX, current and remaining -1 ("not sent").
+            return [m.MAVLink_sys_status_message(0, 0, 0, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)]
         if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
             return [self.mission.mission_current_message()]
         if msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
@@ -355,13 +357,13 @@ class MavlinkVehicle(Node):
             # The reading as taken at the step: fitness belongs to that exact position.
             lat, lon = self._to_degE7(s.north_m, s.east_m)
             return [m.MAVLink_primary_sensor_message(
-                int(s.time_s * 1000.0), lat, lon, s.north_m, s.east_m, s.fitness,
+                time_boot_ms(s.time_s), lat, lon, s.north_m, s.east_m, s.fitness,
                 self.fleet.config(self.index).scan_radius_m,
             )]  # fmt: skip
         if msg_id == m.MAVLINK_MSG_ID_PROXIMITY_STATE:
             p = s.proximity
             return [m.MAVLink_proximity_state_message(
-                int(s.time_s * 1000.0), int(p.port_alert), int(p.starboard_alert),
+                time_boot_ms(s.time_s), int(p.port_alert), int(p.starboard_alert),
                 math.nan if p.port_range_m is None else p.port_range_m,
                 math.nan if p.starboard_range_m is None else p.starboard_range_m,
                 self.fleet.config(self.index).proximity_range_m,
@@ -369,16 +371,19 @@ class MavlinkVehicle(Node):
             )]  # fmt: skip
         if msg_id == m.MAVLINK_MSG_ID_DISTANCE_SENSOR:
             p = s.proximity
-            max_cm = round(self.fleet.config(self.index).proximity_range_m * 100)
-            t_ms = int(s.time_s * 1000.0)
+            # The fields are uint16 centimetres: a range beyond 655.34 m is sent as that
+            # (max + 1 cm must still fit, for "clear"), and min never exceeds max.
+            max_cm = min(round(self.fleet.config(self.index).proximity_range_m * 100), 65534)
+            min_cm = min(1, max_cm)
+            t_ms = time_boot_ms(s.time_s)
             out = []
             for (sensor_id, orientation), range_m in zip(
                 _DISTANCE_SENSORS, (p.port_range_m, p.starboard_range_m), strict=True
             ):
                 # Nothing in range reads as max + 1 cm, the convention for "clear".
-                current_cm = max_cm + 1 if range_m is None else round(range_m * 100)
+                current_cm = max_cm + 1 if range_m is None else min(round(range_m * 100), max_cm)
                 out.append(m.MAVLink_distance_sensor_message(
-                    t_ms, 1, max_cm, min(current_cm, 65535),
+                    t_ms, min_cm, max_cm, current_cm,
                     m.MAV_DISTANCE_SENSOR_RADAR, sensor_id, orientation, 255,
                     _SENSOR_FOV_RAD, _SENSOR_VFOV_RAD,
                 ))  # fmt: skip
@@ -398,6 +403,12 @@ class MavlinkVehicle(Node):
         return m.MAVLink_home_position_message(
             lat, lon, 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
         )
+
+
+def time_boot_ms(time_s: float) -> int:
+    """MAVLink's ``time_boot_ms`` for ``time_s`` seconds since boot: rounded to the
+    millisecond (150.8 s is 150800, not 150799) and wrapped at 2**32 (49.7 days)."""
+    return round(time_s * 1000.0) & 0xFFFFFFFF
 
 
 def _cm(value_mps: float) -> int:

@@ -76,8 +76,10 @@ def test_read_by_id_and_by_index() -> None:
     assert by_id.param_id == "SCAN_RADIUS_M" and by_id.param_index == 1
     (by_index,) = serve(server, m.MAVLink_param_request_read_message(1, 1, b"", 3))
     assert by_index.param_id == "AVOID_FILTER_T_S"
-    assert serve(server, m.MAVLink_param_request_read_message(1, 1, b"NOPE", -1)) == []
-    assert serve(server, m.MAVLink_param_request_read_message(1, 1, b"", 99)) == []
+    (text,) = serve(server, m.MAVLink_param_request_read_message(1, 1, b"NOPE", -1))
+    assert text.get_type() == "STATUSTEXT" and "NOPE" in text.text
+    (text,) = serve(server, m.MAVLink_param_request_read_message(1, 1, b"", 99))
+    assert text.get_type() == "STATUSTEXT" and "99" in text.text
 
 
 def test_sixteen_character_id_travels_without_a_nul() -> None:
@@ -113,9 +115,31 @@ def test_param_set_in_range_broadcasts_the_new_value_and_calls_the_hook() -> Non
     assert server.take_events() == [ParamChanged("AVOID_FILTER_T_S", 12.0, 8.0, 255, 2.0)]
 
 
-def test_param_set_of_an_unknown_id_gets_no_answer() -> None:
+def test_param_set_of_an_unknown_id_gets_no_value_but_a_statustext_naming_it() -> None:
     server = ParamServer(store())
-    assert serve(server, m.MAVLink_param_set_message(1, 1, b"NO_SUCH", 1.0, 9)) == []
+    (text,) = serve(server, m.MAVLink_param_set_message(1, 1, b"NO_SUCH", 1.0, 9))
+    assert text.get_type() == "STATUSTEXT" and "NO_SUCH" in text.text
+    assert text.severity == m.MAV_SEVERITY_WARNING
+
+
+@pytest.mark.parametrize("ptype", [INT32, m.MAV_PARAM_TYPE_UINT32])
+def test_store_refuses_integers_whose_bytes_are_a_signalling_nan(ptype: int) -> None:
+    if ptype == INT32:
+        signalling = [2139095041, 2143289343, -8388607, -4194305]
+    else:
+        signalling = [0x7F800001, 0x7FBFFFFF, 0xFF800001, 0xFFBFFFFF]
+    s = ParamStore()
+    for value in signalling:
+        with pytest.raises(ValueError):
+            s.add(f"P{value & 0xFFFFFFFF:x}", value, param_type=ptype)
+    s.add("FINE", 0, param_type=ptype)
+    for value in signalling:
+        assert not s.set("FINE", value)
+    # Neighbours (infinity, quiet NaNs) survive the float and are kept.
+    for value in (0x7F800000, 0x7FC00000, 0x7FFFFFFF):
+        assert s.set("FINE", value)
+        wire = encode_value(value, ptype, ParamEncoding.BYTEWISE)
+        assert decode_value(wire, ptype, ParamEncoding.BYTEWISE) == value
 
 
 def test_int_params_are_bytewise_by_default() -> None:
