@@ -32,6 +32,8 @@ matching COMMAND_ACK comes or ``retries`` re-sends are spent (then
 raises ``CommandProgress`` and waits up to ``in_progress_timeout_s`` for the
 final ACK. One command per (target, command id) is in flight at a time, as
 the protocol requires; more are queued. Each ends in one ``CommandDone``.
+A late copy of the COMMAND_ACK that ended one command (the same frame,
+``protocol.service.frame_id``) is ignored: it cannot answer the next one.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from protocol.dialect_module import MAVLinkMessage, mavlink
-from protocol.service import Microservice
+from protocol.service import FrameId, Microservice, frame_id
 from protocol.streams import StreamScheduler
 
 m = mavlink
@@ -355,6 +357,9 @@ class CommandClient(Microservice):
         self._next_token = 1
         self._active: dict[tuple[int, int, int], _Pending] = {}
         self.results: dict[int, CommandDone] = {}
+        # Per (target, command): the COMMAND_ACK frame that ended the last command, and
+        # until when a late copy of it may come.
+        self._ended_by: dict[tuple[int, int, int], tuple[FrameId, float]] = {}
 
     def pending(self) -> int:
         """Commands in flight or queued."""
@@ -452,6 +457,10 @@ class CommandClient(Microservice):
                 continue
             if p.target_component not in (0, src_comp):
                 continue
+            ack_id = frame_id(msg)
+            ended = self._ended_by.get(key)
+            if ended is not None and ack_id == ended[0] and now_s <= ended[1]:
+                return  # a late copy of the ACK that ended the previous command
             result = CommandResult.from_mav(msg.result)
             if result is CommandResult.IN_PROGRESS:
                 p.in_progress = True
@@ -460,6 +469,8 @@ class CommandClient(Microservice):
                     CommandProgress(p.token, p.target_system, p.command, msg.progress, now_s)
                 )
             else:
+                if ack_id is not None:
+                    self._ended_by[key] = (ack_id, now_s + self.timeout_s)
                 self._finish(key, p, result, msg.progress, msg.result_param2, now_s)
             return
 

@@ -25,9 +25,12 @@ Every operation ends with exactly one :class:`TransferDone` event carrying a
 the same message after the first before giving up with TIMEOUT. A vehicle
 that requests the same item again is served again, and each such re-request
 counts as a retry of that item, as in MAVSDK. Duplicated and stale messages
-are ignored; a ``MISSION_ACK`` ACCEPTED before the last item was sent is a
-PROTOCOL_ERROR; a NACK ends the operation with the matching result (the raw
-``MAV_MISSION_RESULT`` is kept in ``TransferDone.mav_result``).
+are ignored: a ``MISSION_ACK`` ACCEPTED where none can be due (an upload
+before its last item was sent, a download), and a late copy of the ACK that
+ended the previous operation (the same frame: ``protocol.service.frame_id``),
+which would otherwise end the next one. A NACK ends the operation with the
+matching result (the raw ``MAV_MISSION_RESULT`` is kept in
+``TransferDone.mav_result``).
 
 The client also reports the vehicle's ``MISSION_CURRENT`` (as
 :class:`CurrentReported`) and ``MISSION_ITEM_REACHED`` (as :class:`ItemReached`).
@@ -42,7 +45,7 @@ from dataclasses import dataclass, field
 
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.mission_items import MissionItem
-from protocol.service import Microservice
+from protocol.service import FrameId, Microservice, frame_id
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -218,6 +221,8 @@ class MissionClient(Microservice):
         self.total: int | None = None
         #: Item count of the last mission uploaded or downloaded successfully.
         self.known_count: int | None = None
+        # The MISSION_ACK that ended the last operation, and until when a copy may come.
+        self._ended_by: tuple[FrameId, float] | None = None
 
     # -- work ---------------------------------------------------------------------
     @property
@@ -341,9 +346,19 @@ class MissionClient(Microservice):
             op.operation is Operation.CLEAR and mission_type == mavlink.MAV_MISSION_TYPE_ALL
         ):
             return
+        ack_id = frame_id(msg)
+        ended = self._ended_by
+        if ended is not None and ack_id == ended[0] and now_s <= ended[1]:
+            return  # a late copy of the ACK that ended the previous operation
+        accepted = code == mavlink.MAV_MISSION_ACCEPTED
+        if accepted and (
+            op.operation is Operation.DOWNLOAD
+            or (op.operation is Operation.UPLOAD and op.next_seq < len(op.items))
+        ):
+            return  # no ACCEPTED can be due yet: a stale or duplicated one
+        self._ended_by = None if ack_id is None else (ack_id, now_s + self.timeout_s)
         if op.operation is Operation.DOWNLOAD:
-            if code != mavlink.MAV_MISSION_ACCEPTED:  # an ACCEPTED here is stale
-                self._finish(op, MissionResult.from_mav(code), now_s, mav_result=code)
+            self._finish(op, MissionResult.from_mav(code), now_s, mav_result=code)
             return
         if op.operation is Operation.CLEAR:
             result = MissionResult.from_mav(code)
@@ -352,14 +367,12 @@ class MissionClient(Microservice):
             self._finish(op, result, now_s, mav_result=code)
             return
         # upload
-        if code != mavlink.MAV_MISSION_ACCEPTED:
-            self._finish(op, MissionResult.from_mav(code), now_s, mav_result=code)
-        elif op.next_seq == len(op.items):
+        if accepted:
             self.known_count = len(op.items)
             self._emit(TransferProgress(op.token, op.operation, len(op.items), len(op.items)))
             self._finish(op, MissionResult.SUCCESS, now_s, mav_result=code)
         else:
-            self._finish(op, MissionResult.PROTOCOL_ERROR, now_s, mav_result=code)
+            self._finish(op, MissionResult.from_mav(code), now_s, mav_result=code)
 
     def handle_mission_count(self, msg: MAVLinkMessage, now_s: float) -> None:
         if not self._from_target(msg):

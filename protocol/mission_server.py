@@ -13,7 +13,9 @@ The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
 gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED.
 While one GCS (system id, component id) uploads, every other one gets DENIED
 for uploads, downloads and clears; the uploading GCS itself may restart with
-a new ``MISSION_COUNT``, and a download or clear it starts ends its upload.
+a new ``MISSION_COUNT`` (any count, the same too: the upload starts again at
+item 0, so two plans are never mixed), and a download or clear it starts
+ends its upload.
 If the last ``MISSION_ITEM_INT`` of a finished upload arrives again (the
 ACK was lost and the GCS re-sent its item), the ACK is sent again.
 
@@ -280,13 +282,11 @@ class MissionServer(Microservice):
             if peer != up.peer:
                 self._ack(peer, mavlink.MAV_MISSION_DENIED)
                 return
-            if count == up.count:
-                # The GCS repeated its MISSION_COUNT (our request was lost, or
-                # the link duplicated it): carry on where we are.
-                if not up.items:
-                    self._request(up, now_s)
-                return
-            self._upload = None  # the same GCS restarts with another count
+            # The same GCS sent MISSION_COUNT again: it restarts, perhaps with another
+            # plan of the same length, so start again at item 0 (ArduPilot does) rather
+            # than keep items of a plan it may no longer serve. A repeat because our
+            # request was lost costs nothing; link duplicates never get here (Node).
+            self._upload = None
         if count > self.capacity:
             self._ack(peer, mavlink.MAV_MISSION_NO_SPACE)
             return

@@ -18,6 +18,24 @@ from typing import Any
 from protocol.dialect_module import MAVLinkMessage, mavlink
 
 Handler = Callable[[MAVLinkMessage, float], None]
+FrameId = tuple[int, int, int, int]
+"""A received frame: (source system, source component, sequence number, CRC)."""
+
+
+def frame_id(msg: MAVLinkMessage) -> FrameId | None:
+    """The frame a decoded message came in (None for one never on the wire).
+
+    A link duplicate delivered later, behind other frames, has the same id: a
+    client that remembers the id of the ACK that ended its last operation (for
+    as long as a late copy can come: its own timeout, far less than the 256
+    frames a sequence number takes to come round) does not take a late copy
+    of it for the answer to the next one.
+    """
+    crc = msg._crc
+    if crc is None:
+        return None
+    header = msg._header
+    return (header.srcSystem, header.srcComponent, header.seq, crc)
 
 
 class Microservice:

@@ -253,6 +253,29 @@ def test_client_waits_on_in_progress_without_resending() -> None:
     assert done.result is CommandResult.ACCEPTED
 
 
+def test_a_late_copy_of_an_ack_does_not_complete_the_next_queued_command() -> None:
+    client = CommandClient(timeout_s=1.0, retries=3)
+    vehicle = Codec(1, 1)
+    gcs = Codec(GCS_ID, GCS_COMP)
+    cmd = m.MAV_CMD_SET_MESSAGE_INTERVAL
+    client.send_long(1, 1, cmd, (33, -1), now_s=0.0)
+    second = client.send_long(1, 1, cmd, (33, 100_000), now_s=0.0)
+    ack = m.MAVLink_command_ack_message(cmd, m.MAV_RESULT_ACCEPTED, 0, 0, GCS_ID, GCS_COMP)
+    frame = vehicle.encode(ack)
+    (first_ack,) = gcs.decode_datagram(frame)
+    client.handle_message(first_ack, 0.1)
+    assert [e.result for e in client.take_events()] == [CommandResult.ACCEPTED]
+    other = vehicle.encode(m.MAVLink_heartbeat_message(13, 0, 0, 0, 4, 3))
+    gcs.decode_datagram(other)
+    (late_copy,) = gcs.decode_datagram(frame)  # the link duplicated it, behind a heartbeat
+    client.handle_message(late_copy, 0.15)
+    assert client.take_events() == [] and client.pending() == 1  # the second was lost
+    (real,) = gcs.decode_datagram(vehicle.encode(ack))
+    client.handle_message(real, 0.3)
+    (done,) = client.take_events()
+    assert done.token == second and done.result is CommandResult.ACCEPTED
+
+
 def test_client_ignores_acks_from_other_systems_and_for_other_commands() -> None:
     client = CommandClient()
     client.send_long(1, 1, m.MAV_CMD_REQUEST_MESSAGE, [148], now_s=0.0)

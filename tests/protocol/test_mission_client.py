@@ -236,14 +236,39 @@ def test_upload_mission_resends_mission_items_but_gives_up_after_some_retries() 
     )
 
 
-def test_upload_mission_ack_arrives_too_early() -> None:
+def test_upload_mission_ack_arrives_too_early_is_ignored() -> None:
     client = new_client()
-    client.upload(make_items(2), 0.0)
+    items = make_items(2)
+    client.upload(items, 0.0)
+    client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.05)  # before any item
     client.handle_message(request_int(0), 0.1)
     client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.2)  # item 1 never requested
+    assert done(client) == [] and client.busy
+    client.handle_message(request_int(1), 0.3)
+    client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.4)
     (result,) = done(client)
-    assert result.result is MissionResult.PROTOCOL_ERROR
-    assert not client.busy
+    assert result.result is MissionResult.SUCCESS
+
+
+def test_a_late_copy_of_the_final_ack_does_not_end_the_next_queued_upload() -> None:
+    client = new_client()
+    first, second = make_items(1), make_items(2)
+    client.upload(first, 0.0)
+    token = client.upload(second, 0.0)
+    client.handle_message(request_int(0), 0.1)
+    final = ack(mavlink.MAV_MISSION_ACCEPTED)
+    client.handle_message(final, 0.2)
+    assert [d.result for d in done(client)] == [MissionResult.SUCCESS]
+    client.take_messages()
+    client.handle_message(final, 0.3)  # the link's copy, behind other frames
+    assert done(client) == []
+    client.handle_message(request_int(0), 0.4)
+    client.handle_message(request_int(1), 0.5)
+    client.handle_message(final, 0.6)  # even once an ACK is due, the copy is not it
+    assert done(client) == []
+    client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.7)
+    (result,) = done(client)
+    assert result.token == token and result.result is MissionResult.SUCCESS
 
 
 NACKS = [

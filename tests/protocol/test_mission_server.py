@@ -172,7 +172,6 @@ def test_upload_duplicate_items_and_counts_are_tolerated() -> None:
     server.handle_message(count(3), 0.0)  # re-sent before any item: ask again for 0
     server.handle_message(item(items[0]), 0.1)
     server.handle_message(item(items[0]), 0.1)  # duplicate: dropped
-    server.handle_message(count(3), 0.15)  # late duplicate count: does not restart
     server.handle_message(item(items[1]), 0.2)
     server.handle_message(item(items[1]), 0.2)
     server.handle_message(item(items[2]), 0.3)
@@ -180,6 +179,20 @@ def test_upload_duplicate_items_and_counts_are_tolerated() -> None:
     assert requests(sent) == [0, 0, 1, 2]
     assert acks(sent) == [mavlink.MAV_MISSION_ACCEPTED]
     assert server.items == tuple(items)
+
+
+def test_a_new_count_of_the_same_length_mid_upload_restarts_at_item_0_never_mixing_plans() -> None:
+    server = new_server()
+    old_plan = make_items(3)
+    new_plan = [it.with_seq(i, current=i == 0) for i, it in enumerate(make_items(6)[3:])]
+    server.handle_message(count(3), 0.0)
+    server.handle_message(item(old_plan[0]), 0.1)
+    server.handle_message(item(old_plan[1]), 0.2)
+    server.take_messages()
+    sent = upload(server, new_plan, 0.3)  # the station restarts with another plan
+    assert requests(sent) == [0, 1, 2]
+    assert acks(sent) == [mavlink.MAV_MISSION_ACCEPTED]
+    assert server.items == tuple(new_plan)
 
 
 def test_upload_lost_final_ack_is_sent_again_when_the_last_item_comes_again() -> None:
