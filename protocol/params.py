@@ -179,12 +179,13 @@ class ParamStore:
         spec = _INT_TYPES.get(param_type)
         lo = float(spec[1]) if spec else -math.inf
         hi = float(spec[2]) if spec else math.inf
-        p = Param(
-            name, value, param_type,
-            lo if min_value is None else max(lo, min_value),
-            hi if max_value is None else min(hi, max_value),
-            on_change, description, len(self._params),
-        )  # fmt: skip
+        lo = lo if min_value is None else max(lo, min_value)
+        hi = hi if max_value is None else min(hi, max_value)
+        if spec is None:
+            # What a station can send is a float32: the ends of the range are too, so
+            # the declared maximum itself can be set over the wire.
+            lo, hi = float32(lo), float32(hi)
+        p = Param(name, value, param_type, lo, hi, on_change, description, len(self._params))
         if not self.accepts(p, value):
             raise ValueError(f"{name}: default {value!r} outside [{p.min_value}, {p.max_value}]")
         p.value = int(value) if p.is_int else float32(float(value))
@@ -220,6 +221,8 @@ class ParamStore:
             return False
         if p.is_int and (math.isinf(value) or value != int(value)):
             return False
+        if not p.is_int:
+            value = float32(float(value))  # what would be stored
         if not p.min_value <= value <= p.max_value:
             return False
         return not (p.is_int and _signalling_nan_bits(int(value), p.param_type))
