@@ -116,7 +116,11 @@ def bench(n: int, repeat: int) -> list[tuple[str, float, float, float, float]]:
     for msg in messages():
         mav = m.MAVLink(None, 1, 1)
         mav.robust_parsing = True
-        frame = Codec(255, 190).encode(msg)
+        gcs = Codec(255, 190)
+        frame = gcs.encode(msg)
+        # The node drops a frame that repeats the previous one (a link duplicate): feed
+        # it a round of distinct sequence numbers, as a real sender does.
+        frames = [frame, *(gcs.encode(msg) for _ in range(255))]
 
         def bare_encode(k: int, msg: MAVLinkMessage = msg, mav: m.MAVLink = mav) -> None:
             for _ in range(k):
@@ -140,11 +144,11 @@ def bench(n: int, repeat: int) -> list[tuple[str, float, float, float, float]]:
                 drain()
 
         def project_decode(
-            k: int, frame: bytes = frame, node: Node = node, addr: tuple[str, int] = addr
+            k: int, frames: list[bytes] = frames, node: Node = node, addr: tuple[str, int] = addr
         ) -> None:
             receive = node.receive_datagram
             for i in range(k):
-                receive(frame, addr, i * 1e-3)
+                receive(frames[i & 255], addr, i * 1e-3)
 
         contenders = [bare_encode, project_encode, bare_decode, project_decode]
         be, pe, bd, pd = rates(contenders, n, repeat)

@@ -55,6 +55,7 @@ DEFAULT_PEER_TIMEOUT_S = 10.0
 MAV_COMP_ID_AUTOPILOT1 = 1
 #: Addresses whose datagram ended inside a frame, kept at once (the oldest go first).
 MAX_TAILS = 64
+_NEVER = float("-inf")
 #: What encoding a message with a field its type cannot hold raises.
 _ENCODE_ERRORS = (struct.error, OverflowError, TypeError, ValueError)
 
@@ -131,7 +132,8 @@ class Node:
         self.accept_any_target = accept_any_target
         self.counters = NodeCounters()
         self.peers: dict[Address, Peer] = {}
-        self._sources: dict[tuple[int, int], _Source] = {}
+        # Keyed by system * 256 + component (cheaper to build per frame than a tuple).
+        self._sources: dict[int, _Source] = {}
         self._sources_of_system: dict[int, list[_Source]] = {}
         self._tails: dict[Address, bytes] = {}
         self._unencodable_logged: set[str] = set()
@@ -183,11 +185,11 @@ class Node:
         check = not self.accept_any_target
         for msg in msgs:
             header = msg._header
-            key = (header.srcSystem, header.srcComponent)
+            key = header.srcSystem << 8 | header.srcComponent
             source = sources.get(key)
             if source is None:
                 source = sources[key] = _Source()
-                self._sources_of_system.setdefault(key[0], []).append(source)
+                self._sources_of_system.setdefault(header.srcSystem, []).append(source)
             elif header.seq == source.seq and msg._crc == source.crc and addr == source.last_from:
                 counters.duplicates += 1
                 continue
@@ -254,15 +256,16 @@ class Node:
                     self._drop_unencodable(msg, exc)
                     continue
                 frames += 1
-                if routed and _target_fields(type(msg))[0] and msg.target_system:
-                    has_comp = _target_fields(type(msg))[1]
-                    dests = self.addresses_of(
-                        msg.target_system, msg.target_component if has_comp else 0
-                    )
-                    if dests:
-                        for dest in dests:
-                            out.append((frame, dest))
-                        continue
+                if routed:
+                    has_sys, has_comp = _target_fields(type(msg))
+                    if has_sys and msg.target_system:
+                        dests = self.addresses_of(
+                            msg.target_system, msg.target_component if has_comp else 0
+                        )
+                        if dests:
+                            for dest in dests:
+                                out.append((frame, dest))
+                            continue
                 out.append((frame, None))
         self.counters.sent += frames
         self.counters.datagrams_sent += len(out)
@@ -316,14 +319,16 @@ class Node:
         address of any component of the system.
         """
         now = self.now_s
-        horizon = -float("inf") if now is None else now - self.peer_timeout_s
+        horizon = _NEVER if now is None else now - self.peer_timeout_s
+        found: list[Address] = []
         if component_id:
-            source = self._sources.get((system_id, component_id))
+            source = self._sources.get(system_id << 8 | component_id)
             if source is not None:
-                found = [a for a, t in source.addresses.items() if t >= horizon]
+                for a, t in source.addresses.items():
+                    if t >= horizon:
+                        found.append(a)
                 if found:
                     return found
-        found = []
         for source in self._sources_of_system.get(system_id, ()):
             for a, t in source.addresses.items():
                 if t >= horizon and a not in found:

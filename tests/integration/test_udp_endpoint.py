@@ -27,6 +27,7 @@ from protocol.params import (
     ParamSetResult,
     ParamStore,
 )
+from protocol.service import Microservice
 from protocol.streams import StreamScheduler
 
 pytestmark = pytest.mark.integration
@@ -126,8 +127,10 @@ def test_garbage_datagrams_are_counted_and_dropped_while_the_endpoint_keeps_serv
             for data in garbage:
                 gcs.sendto(data, vehicle.local_address)
             await wait_for(lambda: vehicle.counters.datagrams_received >= len(garbage))
-            assert vehicle.counters.bad_datagrams == len(garbage)
-            assert vnode.counters.received == 0 and vnode.counters.bad >= 4
+            # The two that end inside a frame wait as the sender's tail for the rest
+            # (a serial bridge cuts frames); the next datagram shows them garbage.
+            assert vehicle.counters.bad_datagrams == 2
+            assert vnode.counters.received == 0 and vnode.counters.bad >= 3
             token = commands.send_long(1, 1, m.MAV_CMD_REQUEST_MESSAGE, [148], now_s=gcs.clock())
             gcs.wake()
             await wait_for(lambda: token in commands.results)
@@ -218,6 +221,51 @@ def test_a_group_serves_every_node_from_one_loop_catching_up_within_its_window()
             await asyncio.sleep(0.05)
             got = _drain(listener)
             assert [t for s, t in got if s == 1] == list(range(9000, 10001, 100))
+        finally:
+            await group.close()
+            listener.close()
+
+    run(scenario())
+
+
+class _Unencodable(Microservice):
+    """Queues, with every heartbeat, a DISTANCE_SENSOR whose max_distance a uint16 cannot hold."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.next_s = 0.0
+
+    def get_timer(self) -> float | None:
+        return self.next_s
+
+    def handle_timer(self, now_s: float) -> None:
+        self._send(m.MAVLink_distance_sensor_message(0, 1, 200_000, 100, 0, 0, 0, 255))
+        self.next_s += 1.0
+
+
+def test_an_unencodable_message_over_udp_costs_only_itself_heartbeats_still_go_out() -> None:
+    async def scenario() -> None:
+        now = [0.0]
+        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        listener.bind((LOOPBACK, 0))
+        listener.setblocking(False)
+        group = EndpointGroup(clock=lambda: now[0])
+        node = Node(1, 1, [HeartbeatEmitter(), _Unencodable()])
+        try:
+            ep = await group.open(node, LOOPBACK, 0, outputs=[listener.getsockname()])
+            for t in range(4):  # each heartbeat is due with a bad message, in one flush
+                now[0] = float(t)
+                group.serve(now[0])
+            await asyncio.sleep(0.05)
+            codec, beats = Codec(0, 0), 0
+            while True:
+                try:
+                    data = listener.recv(2048)
+                except BlockingIOError:
+                    break
+                beats += sum(msg.get_type() == "HEARTBEAT" for msg in codec.decode_datagram(data))
+            assert beats == 4
+            assert node.counters.unencodable == 4 and ep.counters.handler_errors == 0
         finally:
             await group.close()
             listener.close()
