@@ -129,6 +129,36 @@ def test_set_message_interval_changes_rate() -> None:
     assert ack.result == m.MAV_RESULT_DENIED
 
 
+def test_message_interval_of_a_slow_stream_saturates_and_always_encodes() -> None:
+    gpi = m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    streams = StreamScheduler({gpi: 5.0})
+    server = CommandServer(streams=streams)
+    # 3000 s: above int32's 2147 s of microseconds; an SR_*_HZ of 0.0003 gives the same.
+    for interval_us in (3e9, 3e30):
+        (ack,) = answer(server, long(m.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, interval_us))
+        assert ack.result == m.MAV_RESULT_ACCEPTED
+        ack, interval = answer(server, long(m.MAV_CMD_GET_MESSAGE_INTERVAL, gpi))
+        assert ack.result == m.MAV_RESULT_ACCEPTED and interval.interval_us == 2**31 - 1
+        Codec(1, 1).encode(interval)
+    assert streams.set_rate_hz(gpi, 0.0003, 0.0)
+    assert streams.interval_us(gpi) == 2**31 - 1
+
+
+def test_set_message_interval_faster_than_the_cap_runs_at_the_cap() -> None:
+    gpi = m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    streams = StreamScheduler({gpi: 5.0}, max_rate_hz=50.0)
+    server = CommandServer(streams=streams)
+    for interval_us in (1.0, 1e-12, 0.4, 19_999):
+        (ack,) = answer(server, long(m.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, interval_us))
+        assert ack.result == m.MAV_RESULT_ACCEPTED
+        ack, interval = answer(server, long(m.MAV_CMD_GET_MESSAGE_INTERVAL, gpi))
+        assert interval.interval_us == 20_000  # never 0 ("not available") for a running stream
+        due = [t for t in range(1000) if gpi in streams.due(t * 0.001)]
+        assert len(due) <= 51
+    assert streams.set_rate_hz(gpi, 65535.0, 0.0)  # REQUEST_DATA_STREAM's uint16 rate
+    assert streams.rate_hz(gpi) == 50.0
+
+
 def test_set_message_interval_without_a_scheduler_is_unsupported() -> None:
     (ack,) = answer(CommandServer(), long(m.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 100_000))
     assert ack.result == m.MAV_RESULT_UNSUPPORTED
@@ -221,6 +251,29 @@ def test_client_waits_on_in_progress_without_resending() -> None:
     client.handle_message(ack_from_vehicle(m.MAV_CMD_NAV_TAKEOFF, m.MAV_RESULT_ACCEPTED), 4.0)
     (done,) = client.take_events()
     assert done.result is CommandResult.ACCEPTED
+
+
+def test_a_late_copy_of_an_ack_does_not_complete_the_next_queued_command() -> None:
+    client = CommandClient(timeout_s=1.0, retries=3)
+    vehicle = Codec(1, 1)
+    gcs = Codec(GCS_ID, GCS_COMP)
+    cmd = m.MAV_CMD_SET_MESSAGE_INTERVAL
+    client.send_long(1, 1, cmd, (33, -1), now_s=0.0)
+    second = client.send_long(1, 1, cmd, (33, 100_000), now_s=0.0)
+    ack = m.MAVLink_command_ack_message(cmd, m.MAV_RESULT_ACCEPTED, 0, 0, GCS_ID, GCS_COMP)
+    frame = vehicle.encode(ack)
+    (first_ack,) = gcs.decode_datagram(frame)
+    client.handle_message(first_ack, 0.1)
+    assert [e.result for e in client.take_events()] == [CommandResult.ACCEPTED]
+    other = vehicle.encode(m.MAVLink_heartbeat_message(13, 0, 0, 0, 4, 3))
+    gcs.decode_datagram(other)
+    (late_copy,) = gcs.decode_datagram(frame)  # the link duplicated it, behind a heartbeat
+    client.handle_message(late_copy, 0.15)
+    assert client.take_events() == [] and client.pending() == 1  # the second was lost
+    (real,) = gcs.decode_datagram(vehicle.encode(ack))
+    client.handle_message(real, 0.3)
+    (done,) = client.take_events()
+    assert done.token == second and done.result is CommandResult.ACCEPTED
 
 
 def test_client_ignores_acks_from_other_systems_and_for_other_commands() -> None:
