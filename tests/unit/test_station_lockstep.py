@@ -81,7 +81,9 @@ origin: {lat: 55.8721, lon: -4.2882}
 altitude_m: 1228.65
 area: {north_m: [0, 2000], east_m: [0, 2000]}
 swarm: {size: 1, entry: {north_m: -300, east_m: -300}}
-search: {strategy: paper, bits_per_axis: 1, pinpointers: 1, acceptance_radius_m: 60, time_limit_s: 1800, seed: 1}
+search:
+  {strategy: paper, bits_per_axis: 1, pinpointers: 1, acceptance_radius_m: 60,
+   time_limit_s: 1800, seed: 1}
 world:
   obstacles:
     - {north_m: 1500, east_m: 1500, radius_m: 120}
