@@ -15,7 +15,7 @@ or on a Dask distributed cluster. The campaign folder holds:
   coverage bound (:mod:`gcs.campaign_stats`).
 
 Per-run folders (``runs/<strategy>-<seed>/`` with ``report.json``,
-``truth.json`` and ``events.jsonl``, never ``paths.png``) only with
+``truth.json``, ``events.jsonl`` and ``flight.tlog``, never ``paths.png``) only with
 ``run_folders=True``: a campaign is about the table, and the event log is
 about a third of a run's cost.
 
@@ -40,6 +40,7 @@ from typing import Any, TextIO
 
 from gcs.run_log import event_record
 from gcs.search.config import STRATEGIES
+from gcs.tlog import TLOG_NAME, TlogWriter, lockstep_stamp
 from protocol.mission_file import Mission
 
 #: The columns of ``campaign.csv``; lists (one entry per true target, in the
@@ -86,6 +87,7 @@ class RunResult:
     report: dict[str, Any] | None = None
     truth: dict[str, Any] | None = None
     events_jsonl: str | None = None
+    flight_tlog: bytes | None = None
 
 
 @dataclass
@@ -134,14 +136,17 @@ def run_one(mission: Mission, task: Task, keep: bool = False) -> RunResult:
         assert buffer is not None
         buffer.write(json.dumps(event_record(t_s, event), allow_nan=False) + "\n")
 
-    flight = fly_lockstep(mission, seed=task.seed, on_event=log if keep else None)
+    tlog = TlogWriter(io.BytesIO(), lockstep_stamp) if keep else None
+    flight = fly_lockstep(mission, seed=task.seed, on_event=log if keep else None, packet_log=tlog)
     report = flight.station.report(flight.wall_time_s)
     scores = score_report(report, flight.truth, flight.station.plan)
     row = row_of(task, report, flight.truth, scores)
     if not keep:
         return RunResult(row, flight.wall_time_s)
-    assert buffer is not None
-    return RunResult(row, flight.wall_time_s, report, flight.truth, buffer.getvalue())
+    assert buffer is not None and tlog is not None
+    return RunResult(
+        row, flight.wall_time_s, report, flight.truth, buffer.getvalue(), tlog.getvalue()
+    )
 
 
 def row_of(
@@ -418,3 +423,4 @@ def _write_run_folder(out_dir: Path, result: RunResult) -> None:
     (folder / "report.json").write_text(json.dumps(result.report, indent=1) + "\n")
     (folder / "truth.json").write_text(json.dumps(result.truth, indent=1) + "\n")
     (folder / "events.jsonl").write_text(result.events_jsonl or "")
+    (folder / TLOG_NAME).write_bytes(result.flight_tlog or b"")

@@ -25,7 +25,8 @@ from gcs.run_folder import write_results
 from gcs.run_log import EventLog
 from gcs.score import TargetScore, score_targets
 from gcs.serve import serve
-from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation
+from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation, PacketLog
+from gcs.tlog import lockstep_stamp, open_tlog
 from protocol.links.lockstep import LockstepNetwork
 from protocol.links.udp import free_port_block
 from protocol.mission_file import Mission, MissionPlan
@@ -60,13 +61,15 @@ def fly_lockstep(
     seed: int | None = None,
     on_event: EventSink | None = None,
     status: TextIO | None = None,
+    packet_log: PacketLog | None = None,
 ) -> LockstepFlight:
     """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
 
     The fleet (:class:`simfleet.fleet_host.FleetHost`) and the ground station
     are MAVLink nodes on one :class:`~protocol.links.lockstep.LockstepNetwork`,
     every message encoded and decoded; ``on_event`` receives what the station
-    logs (``events.jsonl`` in a run folder).
+    logs (``events.jsonl`` in a run folder), ``packet_log`` every datagram it
+    sends and receives (``flight.tlog``, stamped with :func:`gcs.tlog.lockstep_stamp`).
     """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
@@ -79,6 +82,7 @@ def fly_lockstep(
     station = GroundStation(
         plan, on_event=on_event, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2
     )
+    station.packet_log = packet_log
     network.attach(station, _GCS_ADDRESS)
     dt = host.control_dt_s
     next_status = start
@@ -103,13 +107,17 @@ def run_lockstep(
     plot: bool = True,
 ) -> RunOutcome:
     """Fly the mission in lockstep and write its run folder (``events.jsonl`` and
-    ``paths.png`` unless told not to; ``report.json`` and ``truth.json`` always)."""
+    ``paths.png`` unless told not to; ``report.json``, ``truth.json`` and
+    ``flight.tlog`` always)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    if events:
-        with EventLog(out_dir / "events.jsonl") as log:
-            flight = fly_lockstep(mission, seed=seed, on_event=log.write, status=status)
-    else:
-        flight = fly_lockstep(mission, seed=seed, status=status)
+    with open_tlog(out_dir, lockstep_stamp) as tlog:
+        if events:
+            with EventLog(out_dir / "events.jsonl") as log:
+                flight = fly_lockstep(
+                    mission, seed=seed, on_event=log.write, status=status, packet_log=tlog
+                )
+        else:
+            flight = fly_lockstep(mission, seed=seed, status=status, packet_log=tlog)
     return _finish(flight.station, flight.truth, out_dir, flight.wall_time_s, plot=plot)
 
 

@@ -20,6 +20,7 @@ from typing import TextIO
 
 from gcs.run_log import EventLog
 from gcs.station import GroundStation
+from gcs.tlog import open_tlog, wall_stamp
 from protocol.links.udp import UdpEndpoint
 from protocol.mission_file import MissionPlan
 from protocol.node import Address
@@ -48,7 +49,8 @@ async def serve(
     on_listening: Callable[[Address], None] | None = None,
     stop: asyncio.Event | None = None,
 ) -> ServeResult:
-    """Run the search over UDP until the mission ends; writes ``events.jsonl``.
+    """Run the search over UDP until the mission ends; writes ``events.jsonl`` and
+    ``flight.tlog``.
 
     Parameters
     ----------
@@ -69,8 +71,9 @@ async def serve(
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     stop = stop or asyncio.Event()
-    with EventLog(out_dir / "events.jsonl") as log:
+    with EventLog(out_dir / "events.jsonl") as log, open_tlog(out_dir, wall_stamp) as tlog:
         station = GroundStation(plan, on_event=log.write)
+        station.packet_log = tlog
         start = time.monotonic()
         async with await UdpEndpoint.open(station, listen[0], listen[1]) as endpoint:
             if on_listening is not None:

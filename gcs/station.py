@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
-from protocol.node import Node
+from protocol.node import Address, Node
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -68,6 +68,14 @@ LEAN_STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_PROXIMITY_STATE: 0.2,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 0.2,
 }
+
+
+class PacketLog(Protocol):
+    """Sees every datagram the station receives and sends (``flight.tlog``)."""
+
+    def received(self, data: bytes, now_s: float) -> None: ...
+
+    def sent(self, data: bytes, now_s: float) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -147,8 +155,22 @@ class GroundStation(Node):
         self.end_sim_time_s: float | None = None
         self._next_process_s: float | None = None
         self._roll_call_s: float | None = None
+        self.packet_log: PacketLog | None = None
 
     # -- node hooks ---------------------------------------------------------------
+    def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
+        if self.packet_log is not None:
+            self.packet_log.received(data, now_s)
+        super().receive_datagram(data, addr, now_s)
+
+    def datagrams_to_send(self, now_s: float | None = None) -> list[tuple[bytes, Address | None]]:
+        out = super().datagrams_to_send(now_s)
+        if out and self.packet_log is not None:
+            when = self.now_s or 0.0
+            for data, _ in out:
+                self.packet_log.sent(data, when)
+        return out
+
     def get_timer(self) -> float | None:
         deadline = super().get_timer()
         if self._next_process_s is None:
