@@ -7,14 +7,17 @@ import asyncio
 import json
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TypeVar
 
 from gcs.run_folder import write_results
 from gcs.serve import NoFleet, serve
+from gcs.web.live import ViewError
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, load_mission, load_plan
+from protocol.node import Address
 
 T = TypeVar("T")
 
@@ -30,6 +33,7 @@ def _serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(f"--listen: {exc}") from None
     out = Path(args.out)
+    view = _http(args)
 
     async def main() -> int:
         stop = asyncio.Event()
@@ -43,6 +47,7 @@ def _serve(args: argparse.Namespace) -> int:
             wait_s=args.wait_s,
             on_listening=lambda a: print(f"gcs: listening on udp {a[0]}:{a[1]}", file=sys.stderr),
             stop=stop,
+            view=view,
         )
         report = write_results(out, result.station, result.wall_time_s)
         print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
@@ -57,6 +62,8 @@ def _serve(args: argparse.Namespace) -> int:
     except NoFleet as exc:
         print(f"gcs: {exc}", file=sys.stderr)
         return 1
+    except ViewError as exc:
+        raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
 
@@ -69,14 +76,48 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / mission.name
     if not args.speedup > 0:
         raise UsageError(f"--speedup: must be positive, got {args.speedup}")
-    if args.lockstep:
-        outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr)
-    else:
-        if args.seed is not None:
-            raise UsageError("--seed: only with --lockstep (the fleet process uses the mission's)")
-        outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr)
+    view = _http(args)
+    try:
+        if args.lockstep:
+            outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr, view=view)
+        else:
+            if args.seed is not None:
+                raise UsageError(
+                    "--seed: only with --lockstep (the fleet process uses the mission's)"
+                )
+            outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr, view=view)
+    except ViewError as exc:
+        raise UsageError(str(exc)) from None
     print(format_score(outcome))
     print(f"wrote {out}/report.json, events.jsonl, truth.json, paths.png")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from gcs.replay import Replay, ReplayError
+    from gcs.web.server import ViewServer
+
+    address = _http(args)
+    assert address is not None
+    try:
+        replay = Replay(Path(args.run_dir))
+    except ReplayError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        server = ViewServer(replay, address).start()
+    except OSError as exc:
+        raise UsageError(f"--http {args.http}: {exc.strerror or exc}") from None
+    print(replay.summary(), file=sys.stderr)
+    print(f"view: {server.url}", flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
     return 0
 
 
@@ -145,6 +186,23 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def _http(args: argparse.Namespace) -> Address | None:
+    """The ``--http HOST:PORT`` of the live view, or None."""
+    if args.http is None:
+        return None
+    host, sep, port = args.http.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) > 65535:
+        raise UsageError(f"--http: expected HOST:PORT (port 0 picks a free one), got {args.http!r}")
+    return host.strip("[]"), int(port)
+
+
+def _add_http(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--http", metavar="HOST:PORT",
+        help="serve the live view there (read-only; e.g. 127.0.0.1:8080, port 0 picks one)",
+    )  # fmt: skip
+
+
 def _load(loader: Callable[[str], T], path: str) -> T:
     try:
         return loader(path)
@@ -175,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve_cmd.add_argument(
         "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
     )
+    _add_http(serve_cmd)
     serve_cmd.set_defaults(run=_serve)
 
     run_cmd = commands.add_parser(
@@ -195,7 +254,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--speedup", type=float, default=25.0, metavar="K", help="UDP run speedup (default 25)"
     )
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
+    _add_http(run_cmd)
     run_cmd.set_defaults(run=_run)
+
+    replay_cmd = commands.add_parser(
+        "replay",
+        help="serve a finished (or killed) run folder in the view, with a time slider",
+        description=(
+            "Rebuild a run from its flight.tlog and events.jsonl and serve it in the live "
+            "view's page with a time slider, play/pause and speed; where the folder has "
+            "truth.json (a `gcs run`), the true targets and obstacles are shown, marked as "
+            "truth. Runs until interrupted."
+        ),
+    )
+    replay_cmd.add_argument("run_dir", metavar="RUN_DIR", help="the run folder")
+    replay_cmd.add_argument(
+        "--http", default="127.0.0.1:8080", metavar="HOST:PORT",
+        help="where to serve the page (default 127.0.0.1:8080; port 0 picks one)",
+    )  # fmt: skip
+    replay_cmd.set_defaults(run=_replay)
 
     camp = commands.add_parser(
         "campaign",

@@ -217,6 +217,11 @@ class FleetView(Microservice):
             elif isinstance(event, PeerLost):
                 self._emit(VehicleLost(sid, event.now_s))
 
+    def heard_s(self, system_id: int) -> float | None:
+        """When (GCS clock) vehicle ``system_id``'s last heartbeat came, or None."""
+        peer = self._watchdog.peers.get((system_id, 1))
+        return None if peer is None else peer.last_heard_s
+
     def _known(self, msg: MAVLinkMessage, now_s: float) -> VehicleView | None:
         """The view of the vehicle that sent ``msg``; telemetry before a heartbeat is ignored."""
         if msg.get_srcComponent() != 1:

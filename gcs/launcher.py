@@ -21,15 +21,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TextIO
 
-from gcs.run_folder import write_results
+from gcs.run_folder import copy_mission, write_results
 from gcs.run_log import EventLog
 from gcs.score import TargetScore, score_targets
 from gcs.serve import serve
 from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation, PacketLog
 from gcs.tlog import lockstep_stamp, open_tlog
+from gcs.web.live import serving
 from protocol.links.lockstep import LockstepNetwork
 from protocol.links.udp import free_port_block
 from protocol.mission_file import Mission, MissionPlan
+from protocol.node import Address
 from simfleet.fleet_host import FleetHost
 
 #: Wall seconds to wait for the fleet process to stop after SIGTERM.
@@ -62,6 +64,7 @@ def fly_lockstep(
     on_event: EventSink | None = None,
     status: TextIO | None = None,
     packet_log: PacketLog | None = None,
+    view: Address | None = None,
 ) -> LockstepFlight:
     """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
 
@@ -70,6 +73,8 @@ def fly_lockstep(
     every message encoded and decoded; ``on_event`` receives what the station
     logs (``events.jsonl`` in a run folder), ``packet_log`` every datagram it
     sends and receives (``flight.tlog``, stamped with :func:`gcs.tlog.lockstep_stamp`).
+    ``view`` serves the live view there while the mission flies; it reads the
+    station between steps and changes nothing.
     """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
@@ -87,13 +92,16 @@ def fly_lockstep(
     dt = host.control_dt_s
     next_status = start
     limit_s = mission.search.time_limit_s + 10 * dt
-    while not station.finished and host.time_s < limit_s:
-        t = host.time_s + dt
-        network.advance_to(t)
-        host.advance_to(t)
-        if status is not None and time.monotonic() >= next_status:
-            next_status = time.monotonic() + 2.0
-            print(station.status_line(), file=status, flush=True)
+    with serving(station, view) as live:
+        while not station.finished and host.time_s < limit_s:
+            t = host.time_s + dt
+            network.advance_to(t)
+            host.advance_to(t)
+            if status is not None and time.monotonic() >= next_status:
+                next_status = time.monotonic() + 2.0
+                print(station.status_line(), file=status, flush=True)
+            if live is not None:
+                live.publish()
     return LockstepFlight(station, host.truth(), time.monotonic() - start)
 
 
@@ -105,19 +113,22 @@ def run_lockstep(
     status: TextIO | None = None,
     events: bool = True,
     plot: bool = True,
+    view: Address | None = None,
 ) -> RunOutcome:
     """Fly the mission in lockstep and write its run folder (``events.jsonl`` and
     ``paths.png`` unless told not to; ``report.json``, ``truth.json`` and
     ``flight.tlog`` always)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    copy_mission(out_dir, mission)
     with open_tlog(out_dir, lockstep_stamp) as tlog:
         if events:
             with EventLog(out_dir / "events.jsonl") as log:
                 flight = fly_lockstep(
-                    mission, seed=seed, on_event=log.write, status=status, packet_log=tlog
-                )
+                    mission, seed=seed, on_event=log.write, status=status, packet_log=tlog,
+                    view=view,
+                )  # fmt: skip
         else:
-            flight = fly_lockstep(mission, seed=seed, status=status, packet_log=tlog)
+            flight = fly_lockstep(mission, seed=seed, status=status, packet_log=tlog, view=view)
     return _finish(flight.station, flight.truth, out_dir, flight.wall_time_s, plot=plot)
 
 
@@ -127,6 +138,7 @@ def run_udp(
     *,
     speedup: float,
     status: TextIO | None = sys.stderr,
+    view: Address | None = None,
 ) -> RunOutcome:
     """Start ``simfleet up`` as a child process and run the GCS against it over UDP."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -163,6 +175,7 @@ def run_udp(
                 status=status,
                 on_listening=start_fleet,
                 stop=stop,
+                view=view,
             )
         finally:
             if fleet is not None:

@@ -1,5 +1,8 @@
 """The run folder: report.json, events.jsonl and paths.png (the fleet writes truth.json).
 
+``mission.yaml`` is a copy of the mission file, written when the run starts,
+so ``gcs replay`` has the origin and the area of a folder on its own.
+
 ``events.jsonl`` is written as the run goes (:class:`gcs.run_log.EventLog`);
 the rest when it ends. ``paths.png`` marks the true targets and obstacles
 only when the caller passes the truth (the launcher behind ``gcs run``
@@ -15,6 +18,7 @@ from typing import Any
 
 from gcs.plots import Disc, VehiclePath, plot_paths
 from gcs.station import GroundStation
+from protocol.mission_file import MissionPlan
 
 
 def write_results(
@@ -44,6 +48,14 @@ def write_results(
         true_obstacles=[_disc(o) for o in truth.get("obstacles", [])],
     )
     return report
+
+
+MISSION_COPY = "mission.yaml"
+
+
+def copy_mission(out_dir: Path, plan: MissionPlan) -> None:
+    """Put a copy of the mission file into the run folder (``gcs replay`` reads it)."""
+    (out_dir / MISSION_COPY).write_bytes(plan.source.read_bytes())
 
 
 def _disc(record: dict[str, Any]) -> Disc:

@@ -18,9 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from gcs.run_folder import copy_mission
 from gcs.run_log import EventLog
 from gcs.station import GroundStation
 from gcs.tlog import open_tlog, wall_stamp
+from gcs.web.live import serving
 from protocol.links.udp import UdpEndpoint
 from protocol.mission_file import MissionPlan
 from protocol.node import Address
@@ -48,6 +50,7 @@ async def serve(
     status: TextIO | None = sys.stderr,
     on_listening: Callable[[Address], None] | None = None,
     stop: asyncio.Event | None = None,
+    view: Address | None = None,
 ) -> ServeResult:
     """Run the search over UDP until the mission ends; writes ``events.jsonl`` and
     ``flight.tlog``.
@@ -68,12 +71,20 @@ async def serve(
         Called with the bound address once listening.
     stop : asyncio.Event, optional
         Ends the run early when set (Ctrl-C).
+    view : (host, port), optional
+        Serve the live view there (:func:`gcs.web.live.serving`); None: no view.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
+    copy_mission(out_dir, plan)
     stop = stop or asyncio.Event()
-    with EventLog(out_dir / "events.jsonl") as log, open_tlog(out_dir, wall_stamp) as tlog:
+    with (
+        EventLog(out_dir / "events.jsonl") as log,
+        open_tlog(out_dir, wall_stamp) as tlog,
+        contextlib.ExitStack() as views,
+    ):
         station = GroundStation(plan, on_event=log.write)
         station.packet_log = tlog
+        live = views.enter_context(serving(station, view))
         start = time.monotonic()
         async with await UdpEndpoint.open(station, listen[0], listen[1]) as endpoint:
             if on_listening is not None:
@@ -94,6 +105,8 @@ async def serve(
                 if status is not None and now >= next_status:
                     next_status = now + STATUS_PERIOD_S
                     print(station.status_line(), file=status, flush=True)
+                if live is not None:
+                    live.publish()
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(stop.wait(), 0.1)
         if status is not None:
