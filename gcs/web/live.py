@@ -200,6 +200,7 @@ def serving(
     from gcs.web.server import ViewServer  # only a run with a view needs the server
 
     live = LiveView(station)
+    live.publish(force=True)  # a whole snapshot from the first request on
     try:
         server = ViewServer(live, address).start()
     except OSError as exc:
