@@ -25,12 +25,12 @@ from typing import Any
 
 from gcs.fleet_view import FleetView, VehicleView
 from gcs.run_folder import MISSION_COPY
+from gcs.searched_ground import SearchedGround
 from gcs.station import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.tlog import TLOG_NAME, read_tlog
 from gcs.web.state import (
     EVENTS_KEPT,
     FEED_KINDS,
-    SearchedGround,
     TargetFacts,
     VehicleFacts,
     snapshot,
@@ -131,7 +131,7 @@ class Replay:
         events = _read_events(run_dir / "events.jsonl")
         self.truth = _read_truth(run_dir / "truth.json")
         search = self.plan.search
-        self._ground = SearchedGround(self.plan.area, search.scan_radius_m / 5)
+        self._ground = SearchedGround(self.plan.area, search.scan_radius_m)
         self._feed: list[dict[str, Any]] = []
         self._times: list[float] = []
         self._states: list[bytes] = []
@@ -206,12 +206,11 @@ class Replay:
             )
             vehicles.append((_copy(view), facts))
         t = fleet.sim_time_s
-        first = self._ground.first_s
         return snapshot(
             mission=self.plan.name,
             mission_time_s=t,
             mode=search.mode(),
-            coverage_fraction=float((first <= t).mean()),
+            coverage_fraction=float(self._ground.searched(t).mean()),
             complete=search.ended == "complete",
             origin=self.plan.origin,
             area=self.plan.area,

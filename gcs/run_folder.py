@@ -1,4 +1,6 @@
-"""The run folder: report.json, events.jsonl and paths.png (the fleet writes truth.json).
+"""The run folder: report.json, events.jsonl, flight.tlog, paths.png and the exports.
+
+The fleet writes truth.json; :mod:`gcs.exports` the plans, paths.geojson and paths.kml.
 
 ``mission.yaml`` is a copy of the mission file, written when the run starts,
 so ``gcs replay`` has the origin and the area of a folder on its own.
@@ -16,7 +18,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gcs.plots import Disc, VehiclePath, plot_paths
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.exports import write_exports
+from gcs.plots import PANELS_UP_TO, Disc, VehiclePath, plot_paths
+from gcs.searched_ground import SearchedGround
 from gcs.station import GroundStation
 from protocol.mission_file import MissionPlan
 
@@ -24,7 +31,10 @@ from protocol.mission_file import MissionPlan
 def write_results(
     out_dir: Path, station: GroundStation, wall_time_s: float, truth: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """Write ``report.json`` and ``paths.png``; returns the report."""
+    """Write ``report.json``, ``paths.png`` and the exports (:mod:`gcs.exports`).
+
+    Returns the report.
+    """
     report = station.report(wall_time_s)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1) + "\n")
     plan = station.plan
@@ -46,7 +56,9 @@ def write_results(
         estimates_ne=[(t.north_m, t.east_m) for t in station.targets()],
         true_targets=[_disc(t) for t in truth.get("targets", [])],
         true_obstacles=[_disc(o) for o in truth.get("obstacles", [])],
+        searched=_searched_ground(station) if len(paths) > PANELS_UP_TO else None,
     )
+    write_exports(out_dir, station)
     return report
 
 
@@ -56,6 +68,16 @@ MISSION_COPY = "mission.yaml"
 def copy_mission(out_dir: Path, plan: MissionPlan) -> None:
     """Put a copy of the mission file into the run folder (``gcs replay`` reads it)."""
     (out_dir / MISSION_COPY).write_bytes(plan.source.read_bytes())
+
+
+def _searched_ground(station: GroundStation) -> NDArray[np.bool_]:
+    """The searched ground at the end, from the tracks (one scan circle per track point)."""
+    plan = station.plan
+    ground = SearchedGround(plan.area, plan.search.scan_radius_m)
+    for view in station.fleet.vehicles.values():
+        for t_s, north_m, east_m in view.track:
+            ground.mark(t_s, north_m, east_m, plan.search.scan_radius_m)
+    return ground.searched()
 
 
 def _disc(record: dict[str, Any]) -> Disc:

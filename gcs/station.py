@@ -17,6 +17,7 @@ and the time limit.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -304,7 +305,7 @@ class GroundStation(Node):
 
     def status_line(self) -> str:
         """One line for the live display: mode, roles, targets, coverage, sim time."""
-        roles = " ".join(f"{sid}:{role}" for sid, role in self.strategy.roles().items())
+        roles = roles_text(self.strategy.roles())
         targets = self.targets()
         pinned = sum(1 for t in targets if t.pinpointed_s is not None)
         return (
@@ -345,6 +346,18 @@ class GroundStation(Node):
             "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
         }
+
+
+#: Up to this many vehicles the status line lists each one's role; past it, it counts them.
+ROLES_LISTED_UP_TO = 8
+
+
+def roles_text(roles: Mapping[int, str]) -> str:
+    """``1:search 2:pinpoint t1`` up to 8 vehicles, else ``search 60, pinpoint 3, lost 1``."""
+    if len(roles) <= ROLES_LISTED_UP_TO:
+        return " ".join(f"{sid}:{role}" for sid, role in roles.items())
+    counts = Counter(role.split(" ")[0] for role in roles.values())
+    return ", ".join(f"{role} {n}" for role, n in counts.most_common())
 
 
 def _finite(value: float) -> float | None:

@@ -23,8 +23,9 @@ from typing import Any, TextIO
 
 from gcs.fleet_view import SensorReading
 from gcs.run_log import event_record
+from gcs.searched_ground import SearchedGround
 from gcs.station import EventSink, GroundStation
-from gcs.web.state import EVENTS_KEPT, FEED_KINDS, SearchedGround, station_state
+from gcs.web.state import EVENTS_KEPT, FEED_KINDS, station_state
 from protocol.node import Address
 
 #: Wall seconds between two snapshots (the stream's rate: 4 Hz).
@@ -67,7 +68,7 @@ class LiveView:
         self.period_s = period_s
         self._wall = wall
         plan = station.plan
-        self._ground = SearchedGround(plan.area, plan.search.scan_radius_m / 5)
+        self._ground = SearchedGround(plan.area, plan.search.scan_radius_m)
         self._ground_changed = False
         self._events: deque[dict[str, Any]] = deque(maxlen=EVENTS_KEPT)
         self._feed: deque[dict[str, Any]] = deque(maxlen=FEED_KEPT)

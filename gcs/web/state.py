@@ -7,11 +7,6 @@ replay (:mod:`gcs.replay`) builds the same document from a log. Positions are
 local NED metres from the mission origin (and geodetic degrees), times are
 seconds: ``mission_time_s`` on the vehicles' clock, ``last_heard_s`` the age
 of a vehicle's last heartbeat on the GCS clock.
-
-:class:`SearchedGround` is the searched ground drawn on the map: the same
-raster law as the search's coverage (a cell is searched once its centre lies
-within a reading's scan circle), holding the mission time each cell was first
-searched, so a replay shows it at any moment.
 """
 
 from __future__ import annotations
@@ -21,11 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
 from gcs.fleet_view import VehicleView
-from gcs.search.coverage import CellRaster
 from gcs.station import GroundStation
 from geometry.frames import GeoOrigin
 from protocol.mission_file import Area
@@ -180,39 +171,3 @@ def _r(value: float | None, digits: int) -> float | None:
     if value is None or not math.isfinite(value):
         return None
     return round(float(value), digits)
-
-
-class SearchedGround:
-    """Per raster cell, the mission time it was first within a reading's scan circle.
-
-    Parameters
-    ----------
-    area : Area
-        The search area.
-    cell_m : float
-        Wanted cell size, metres (at most ``max_cells`` per axis).
-    """
-
-    def __init__(self, area: Area, cell_m: float, max_cells: int = 160) -> None:
-        self.area = area
-        n_north = min(max_cells, max(1, math.ceil((area.north_m[1] - area.north_m[0]) / cell_m)))
-        n_east = min(max_cells, max(1, math.ceil((area.east_m[1] - area.east_m[0]) / cell_m)))
-        self._raster = CellRaster(area, n_north, n_east)
-        self.first_s: NDArray[np.float64] = np.full((n_north, n_east), np.inf)
-
-    def mark(self, time_s: float, north_m: float, east_m: float, radius_m: float) -> None:
-        """A reading at mission time ``time_s``: its scan circle is searched."""
-        self._raster.add_disk(north_m, east_m, radius_m)
-        fresh = (self._raster.counts > 0) & np.isinf(self.first_s)
-        self.first_s[fresh] = time_s
-
-    def to_json(self) -> dict[str, Any]:
-        """Rows from the area's south edge, columns from its west edge; None: never searched."""
-        rows, cols = self.first_s.shape
-        return {
-            "north_m": list(self.area.north_m),
-            "east_m": list(self.area.east_m),
-            "rows": rows,
-            "cols": cols,
-            "first_s": [None if math.isinf(t) else round(float(t), 1) for t in self.first_s.flat],
-        }
