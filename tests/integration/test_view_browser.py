@@ -27,6 +27,7 @@ import pytest
 from playwright.sync_api import Browser, ConsoleMessage, Page, Request, sync_playwright
 from pymavlink import mavutil
 
+from gcs.tlog import TLOG_NAME, read_tlog
 from protocol.mission_file import load_plan
 from tests.fleet_process import ROOT
 
@@ -219,6 +220,10 @@ def test_live_page_draws_the_fleet_where_api_state_has_it(browser: Browser, tmp_
         page.close()
     finally:
         gcs.stop()
+    # Over UDP the log is stamped with wall time, and a stopped run leaves it whole.
+    records, torn = read_tlog((tmp_path / "run" / TLOG_NAME).read_bytes())
+    assert records and not torn
+    assert started_s <= records[0][0] <= records[-1][0] <= time.time()
 
 
 def tlog_positions(run_dir: Path, t_s: float) -> dict[int, tuple[float, float]]:
