@@ -187,6 +187,7 @@ def at_same_time(page: Page) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 def test_live_page_draws_the_fleet_where_api_state_has_it(browser: Browser, tmp_path: Path) -> None:
+    started_s = time.time()
     gcs = GcsProcess.start(
         ["run", "missions/paper.yaml", "--out", str(tmp_path / "run"), "--http", "127.0.0.1:0"]
     )
