@@ -12,6 +12,8 @@ for the same simulated time:
   every message encoded and dropped);
 - the vehicles alone, headless (``Fleet.step``, the same swarm given the
   waypoints the GCS sent them in the whole-system run, in order);
+- the whole system again with the station logging every datagram (``flight.tlog``, to
+  memory here: what ``gcs run --lockstep`` and a campaign's run folders add);
 - the MAVLink codec alone: every datagram the whole-system run put on the
   link (recorded by a tap on the network during an extra run), decoded by a
   ``Codec`` and each of its messages encoded again. With the vehicles' physics
@@ -27,6 +29,7 @@ Run: ``python bench/bench_lockstep.py [--seed 1] [--repeat 3]``.
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import time
 from pathlib import Path
@@ -35,6 +38,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from gcs.launcher import fly_lockstep
 from gcs.station import LEAN_STREAMS_HZ
+from gcs.tlog import TlogWriter, lockstep_stamp
 from protocol.codec import Codec
 from protocol.links.lockstep import LockstepNetwork
 from protocol.mission_file import Mission, load_mission
@@ -89,6 +93,13 @@ def main() -> None:
         station = flight.station
         sim_s = station.sim_time_s
         keep("whole system (GCS + fleet, MAVLink, lockstep)", sim_s, wall, cpu)
+
+        def with_tlog() -> None:
+            with TlogWriter(io.BytesIO(), lockstep_stamp) as tlog:
+                fly_lockstep(mission, seed=args.seed, packet_log=tlog)
+
+        _, wall, cpu = _timed(with_tlog)
+        keep("whole system writing flight.tlog", sim_s, wall, cpu)
 
         host = FleetHost(mission, seed=args.seed)
         for vehicle in host.vehicles:

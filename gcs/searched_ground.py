@@ -40,13 +40,26 @@ class SearchedGround:
         n_north = min(max_cells, max(1, math.ceil((area.north_m[1] - area.north_m[0]) / cell_m)))
         n_east = min(max_cells, max(1, math.ceil((area.east_m[1] - area.east_m[0]) / cell_m)))
         self._raster = CellRaster(area, n_north, n_east)
+        self._cell_m = (
+            (area.north_m[1] - area.north_m[0]) / n_north,
+            (area.east_m[1] - area.east_m[0]) / n_east,
+        )
         self.first_s: NDArray[np.float64] = np.full((n_north, n_east), np.inf)
 
     def mark(self, time_s: float, north_m: float, east_m: float, radius_m: float) -> None:
         """A reading at mission time ``time_s``: its scan circle is searched."""
         self._raster.add_disk(north_m, east_m, radius_m)
-        fresh = (self._raster.counts > 0) & np.isinf(self.first_s)
-        self.first_s[fresh] = time_s
+        # Only the disk's window can change (a reading a second per vehicle at 5 Hz).
+        rows, cols = self.first_s.shape
+        (north_lo, _), (east_lo, _) = self.area.north_m, self.area.east_m
+        i0 = max(0, math.floor((north_m - radius_m - north_lo) / self._cell_m[0]))
+        i1 = min(rows, math.ceil((north_m + radius_m - north_lo) / self._cell_m[0]) + 1)
+        j0 = max(0, math.floor((east_m - radius_m - east_lo) / self._cell_m[1]))
+        j1 = min(cols, math.ceil((east_m + radius_m - east_lo) / self._cell_m[1]) + 1)
+        if i0 >= i1 or j0 >= j1:
+            return
+        window = self.first_s[i0:i1, j0:j1]
+        window[(self._raster.counts[i0:i1, j0:j1] > 0) & np.isinf(window)] = time_s
 
     def to_json(self) -> dict[str, Any]:
         """Rows from the area's south edge, columns from its west edge; None: never searched."""
@@ -61,4 +74,4 @@ class SearchedGround:
 
     def searched(self, t_s: float = math.inf) -> NDArray[np.bool_]:
         """Cells searched by mission time ``t_s``; rows from the south edge."""
-        return np.asarray(self.first_s <= t_s)
+        return np.asarray(np.isfinite(self.first_s) & (self.first_s <= t_s))

@@ -70,7 +70,8 @@ class LiveView:
         plan = station.plan
         self._ground = SearchedGround(plan.area, plan.search.scan_radius_m)
         self._ground_changed = False
-        self._events: deque[dict[str, Any]] = deque(maxlen=EVENTS_KEPT)
+        # (t_s, event): turned into records only when a snapshot is built.
+        self._events: deque[tuple[float, Any]] = deque(maxlen=EVENTS_KEPT)
         self._feed: deque[dict[str, Any]] = deque(maxlen=FEED_KEPT)
         self._feed_seq = 0
         self._next_s = -float("inf")
@@ -96,14 +97,13 @@ class LiveView:
         return both
 
     def on_event(self, t_s: float, event: Any) -> None:
-        record = event_record(t_s, event)
-        self._events.append(record)
+        self._events.append((t_s, event))
         if isinstance(event, SensorReading):
             self._ground.mark(event.time_s, event.north_m, event.east_m, event.scan_radius_m)
             self._ground_changed = True
-        elif record["kind"] in FEED_KINDS:
+        elif type(event).__name__ in FEED_KINDS:
             self._feed_seq += 1
-            self._feed.append({"seq": self._feed_seq, **record})
+            self._feed.append({"seq": self._feed_seq, **event_record(t_s, event)})
 
     def publish(self, *, force: bool = False) -> None:
         """Build what the page is served, if ``period_s`` has passed (or ``force``)."""
@@ -111,7 +111,8 @@ class LiveView:
         if now < self._next_s and not force and not self._tracks_wanted.is_set():
             return
         self._next_s = now + self.period_s
-        state = json.dumps(station_state(self.station, list(self._events))).encode()
+        events = [event_record(t_s, event) for t_s, event in self._events]
+        state = json.dumps(station_state(self.station, events)).encode()
         ground = None
         if self._ground_changed and (force or now >= self._next_ground_s):
             self._next_ground_s = now + GROUND_PERIOD_S

@@ -128,7 +128,7 @@ MARKERS_JS = """
   const area = document.getElementById("area").getBoundingClientRect();
   const shown = window.gcsView.state;
   const markers = {};
-  for (const g of document.querySelectorAll("#world g.vehicle:not([display])")) {
+  for (const g of document.querySelectorAll("#fleet g.vehicle:not([display])")) {
     const m = g.querySelector("path.icon").getScreenCTM();
     markers[g.dataset.sid] = {x: m.e, y: m.f, north_m: Number(g.dataset.north),
                               east_m: Number(g.dataset.east)};
@@ -197,7 +197,7 @@ def test_live_page_draws_the_fleet_where_api_state_has_it(browser: Browser, tmp_
         watched.attach(page)
         page.goto(gcs.url)
         page.wait_for_function(
-            "document.querySelectorAll('#world g.vehicle:not([display])').length === 4",
+            "document.querySelectorAll('#fleet g.vehicle:not([display])').length === 4",
             timeout=60_000,
         )
         api, drawn = at_same_time(page)
