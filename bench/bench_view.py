@@ -144,6 +144,7 @@ def in_process_cost(mission: Path, vehicles: int) -> tuple[float, float]:
         SensorReading(1 + i % vehicles, i / 1000, *rng.uniform(0, 12000, 2), 0.0, 250.0)
         for i in range(5000)
     ]
+    live.on_event(readings[0].time_s, readings[0])  # loads the compiled raster kernel
     start = time.perf_counter()
     for reading in readings:
         live.on_event(reading.time_s, reading)
