@@ -54,7 +54,7 @@ def _serve(args: argparse.Namespace) -> int:
         for t in report["targets"]:
             print(f"  target at ({t['north_m']:.1f}, {t['east_m']:.1f}) m, "
                   f"pinpointed at {t['pinpointed_s']} s")  # fmt: skip
-        print(f"wrote {out}/report.json, events.jsonl, paths.png")
+        print(f"wrote {out}/report.json, events.jsonl, flight.tlog, paths.png, plans/, ...")
         return 0
 
     try:
@@ -89,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
     except ViewError as exc:
         raise UsageError(str(exc)) from None
     print(format_score(outcome))
-    print(f"wrote {out}/report.json, events.jsonl, truth.json, paths.png")
+    print(f"wrote {out}/report.json, events.jsonl, flight.tlog, truth.json, paths.png, plans/, ...")
     return 0
 
 
