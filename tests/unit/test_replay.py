@@ -82,3 +82,21 @@ def test_a_torn_log_replays_up_to_the_tear_and_says_so(run_dir: Path, tmp_path: 
     assert replay.torn and json.loads(replay.info())["torn"]
     assert "torn" in replay.summary()
     assert 100.0 < replay.end_s < 250.0
+
+
+def test_a_campaign_run_folder_holds_a_whole_tlog_and_replays(tmp_path: Path) -> None:
+    text = (ROOT / "missions" / "paper.yaml").read_text()
+    mission_file = tmp_path / "short.yaml"
+    mission_file.write_text(text.replace("time_limit_s: 3600", "time_limit_s: 60"))
+    out = tmp_path / "campaign"
+    done = subprocess.run(
+        [sys.executable, "-m", "gcs", "campaign", str(mission_file), "--runs", "1",
+         "--workers", "1", "--out", str(out), "--run-folders"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (folder,) = (out / "runs").iterdir()
+    records, torn = read_tlog((folder / TLOG_NAME).read_bytes())
+    assert records and not torn
+    # The folder has no mission.yaml of its own: the campaign's is used.
+    assert Replay(folder).end_s == pytest.approx(60.0, abs=1.0)
