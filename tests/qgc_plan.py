@@ -6,8 +6,9 @@ Written from its sources (``PlanMasterController::loadFromFile``,
 ``MissionItem::load``, ``GeoFenceController::load``,
 ``RallyPointController::load``), which are stricter than the format's
 documentation: e.g. an empty ``rallyPoints`` object is refused (it needs
-``version`` and ``points``), and ``params`` must hold exactly 7 values, each
-a number or null (NaN). :func:`check_plan` raises :class:`PlanRejected` with
+``version`` and ``points``), ``params`` must hold exactly 7 values, each
+a number or null (NaN), and ``AMSLAltAboveTerrain``, declared of type Null,
+must be null. Only the current mission format (version 2) is followed. :func:`check_plan` raises :class:`PlanRejected` with
 the message QGroundControl would show.
 """
 
@@ -21,13 +22,18 @@ class PlanRejected(Exception):
     """QGroundControl would refuse to load the plan."""
 
 
-# QJsonValue types as JsonHelper::validateKeys checks them; "Null" accepts a number or
-# null (JsonHelper's convention for values that may be NaN).
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+# QJsonValue types as JsonHelper::validateKeyTypes checks them: a null passes for a
+# "Double" ("Null type signals a NaN on a double value"), and a key declared "Null"
+# (AMSLAltAboveTerrain) must be null.
 def _is(value: Any, kind: str) -> bool:
     if kind == "Double":
-        return isinstance(value, int | float) and not isinstance(value, bool)
+        return value is None or _number(value)
     if kind == "Null":
-        return value is None or _is(value, "Double")
+        return value is None
     return isinstance(value, {"String": str, "Bool": bool, "Array": list, "Object": dict}[kind])
 
 
@@ -45,7 +51,7 @@ def _geo_coordinate(value: Any, altitude_required: bool) -> None:
     """JsonHelper::loadGeoCoordinate: [lat, lon(, alt)] of numbers, a valid position."""
     if not isinstance(value, list) or len(value) != (3 if altitude_required else 2):
         raise PlanRejected("Coordinate array must contain lat, lon and altitude")
-    if not all(_is(v, "Double") for v in value):
+    if not all(_number(v) for v in value):
         raise PlanRejected("Coordinate values must be numbers")
     lat, lon = value[0], value[1]
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
@@ -71,7 +77,7 @@ def _simple_item(item: dict[str, Any]) -> None:
     if len(params) != 7:
         raise PlanRejected("params key must contains 7 values")
     for i, param in enumerate(params, start=1):
-        if not _is(param, "Null"):
+        if not (param is None or _number(param)):
             raise PlanRejected(f"Param {i} incorrect type, must be double or null")
     if any(k in item for k in ("AltitudeMode", "Altitude", "AMSLAltAboveTerrain")):
         _validate_keys(
@@ -110,7 +116,7 @@ def check_plan(doc: Any) -> None:
     )
     mission = doc["mission"]
     _validate_keys(mission, [("version", "Double", True)])
-    if mission["version"] != 2:
+    if mission["version"] != 2:  # (1 is the old format, with its own loader)
         raise PlanRejected(f"Unsupported mission version {mission['version']}")
     _validate_keys(
         mission,

@@ -53,8 +53,10 @@ def test_the_plan_checker_refuses_what_qgroundcontrol_refuses(run: tuple) -> Non
         lambda d: d["mission"]["items"][0]["params"].pop(),  # 6 params
         lambda d: d.update(rallyPoints={}),  # QGroundControl needs version and points
         lambda d: d["mission"].pop("firmwareType"),
-        lambda d: d["mission"].update(version=1),
+        lambda d: d["mission"].update(version=3),
         lambda d: d["mission"]["items"][0].pop("AMSLAltAboveTerrain"),
+        lambda d: d["mission"]["items"][0].update(AMSLAltAboveTerrain=1228.65),  # must be null
+        lambda d: d["mission"]["items"][0].update(autoContinue=1),  # a Bool, not a number
         lambda d: d["mission"].update(plannedHomePosition=[55.0, -4.0]),
     ]
     for breakage in breakages:
