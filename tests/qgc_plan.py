@@ -8,8 +8,9 @@ Written from its sources (``PlanMasterController::loadFromFile``,
 documentation: e.g. an empty ``rallyPoints`` object is refused (it needs
 ``version`` and ``points``), ``params`` must hold exactly 7 values, each
 a number or null (NaN), and ``AMSLAltAboveTerrain``, declared of type Null,
-must be null. Only the current mission format (version 2) is followed. :func:`check_plan` raises :class:`PlanRejected` with
-the message QGroundControl would show.
+must be null. Only the current mission format (version 2) is followed.
+:func:`check_plan` raises :class:`PlanRejected` with the message QGroundControl
+would show.
 """
 
 from __future__ import annotations
