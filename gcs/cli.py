@@ -8,6 +8,7 @@ import json
 import math
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -15,8 +16,10 @@ from typing import Any, TypeVar
 from gcs.run_folder import write_results
 from gcs.search import SearchConfig
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
+from gcs.web.live import ViewError
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
+from protocol.node import Address
 
 T = TypeVar("T")
 
@@ -34,6 +37,7 @@ def _serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(f"--listen: {exc}") from None
     out = Path(args.out)
+    view = _http(args)
 
     async def main() -> int:
         stop = asyncio.Event()
@@ -47,13 +51,14 @@ def _serve(args: argparse.Namespace) -> int:
             wait_s=args.wait_s,
             on_listening=lambda a: print(f"gcs: listening on udp {a[0]}:{a[1]}", file=sys.stderr),
             stop=stop,
+            view=view,
         )
         report = write_results(out, result.station, result.wall_time_s)
         print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
         for t in report["targets"]:
             print(f"  target at ({t['north_m']:.1f}, {t['east_m']:.1f}) m, "
                   f"pinpointed at {t['pinpointed_s']} s")  # fmt: skip
-        print(f"wrote {out}/report.json, events.jsonl, paths.png")
+        print(f"wrote {out}/report.json, events.jsonl, flight.tlog, paths.png, plans/, ...")
         return _end_status(report)
 
     try:
@@ -61,6 +66,8 @@ def _serve(args: argparse.Namespace) -> int:
     except NoFleet as exc:
         print(f"gcs: {exc}", file=sys.stderr)
         return 1
+    except ViewError as exc:
+        raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
 
@@ -75,20 +82,29 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
-    if args.lockstep:
-        outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr)
-    else:
-        if args.seed is not None:
-            raise UsageError("--seed: only with --lockstep (the fleet process uses the mission's)")
-        try:
-            outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr)
-        except NoFleet as exc:
-            print(f"gcs: {exc}", file=sys.stderr)
-            return 1
+    view = _http(args)
+    try:
+        if args.lockstep:
+            outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr, view=view)
+        else:
+            if args.seed is not None:
+                raise UsageError(
+                    "--seed: only with --lockstep (the fleet process uses the mission's)"
+                )
+            try:
+                outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr, view=view)
+            except NoFleet as exc:
+                print(f"gcs: {exc}", file=sys.stderr)
+                return 1
+    except ViewError as exc:
+        raise UsageError(str(exc)) from None
     print(format_score(outcome))
-    written = "report.json, events.jsonl, truth.json, paths.png"
+    written = "report.json, events.jsonl, flight.tlog, truth.json, paths.png, plans/, ..."
     if not (out / "truth.json").exists():
-        written = "report.json, events.jsonl, paths.png (no truth.json: the fleet did not write it)"
+        written = (
+            "report.json, events.jsonl, flight.tlog, paths.png, plans/, ..."
+            " (no truth.json: the fleet did not write it)"
+        )
     print(f"wrote {out}/{written}")
     return _end_status(outcome.report)
 
@@ -100,6 +116,34 @@ def _end_status(report: dict[str, Any]) -> int:
         print(f"gcs: the run ended early ({reason}); the run folder holds what was known",
               file=sys.stderr)  # fmt: skip
         return 1
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from gcs.replay import Replay, ReplayError
+    from gcs.web.server import ViewServer
+
+    address = _http(args)
+    assert address is not None
+    try:
+        replay = Replay(Path(args.run_dir))
+    except ReplayError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        server = ViewServer(replay, address).start()
+    except OSError as exc:
+        raise UsageError(f"--http {args.http}: {exc.strerror or exc}") from None
+    print(replay.summary(), file=sys.stderr)
+    print(f"view: {server.url}", flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
     return 0
 
 
@@ -168,6 +212,23 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def _http(args: argparse.Namespace) -> Address | None:
+    """The ``--http HOST:PORT`` of the live view, or None."""
+    if args.http is None:
+        return None
+    host, sep, port = args.http.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) > 65535:
+        raise UsageError(f"--http: expected HOST:PORT (port 0 picks a free one), got {args.http!r}")
+    return host.strip("[]"), int(port)
+
+
+def _add_http(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--http", metavar="HOST:PORT",
+        help="serve the live view there (read-only; e.g. 127.0.0.1:8080, port 0 picks one)",
+    )  # fmt: skip
+
+
 def _load(loader: Callable[[str], T], path: str) -> T:
     try:
         loaded = loader(path)
@@ -203,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve_cmd.add_argument(
         "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
     )
+    _add_http(serve_cmd)
     serve_cmd.set_defaults(run=_serve)
 
     run_cmd = commands.add_parser(
@@ -223,7 +285,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--speedup", type=float, default=25.0, metavar="K", help="UDP run speedup (default 25)"
     )
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
+    _add_http(run_cmd)
     run_cmd.set_defaults(run=_run)
+
+    replay_cmd = commands.add_parser(
+        "replay",
+        help="serve a finished (or killed) run folder in the view, with a time slider",
+        description=(
+            "Rebuild a run from its flight.tlog and events.jsonl and serve it in the live "
+            "view's page with a time slider, play/pause and speed; where the folder has "
+            "truth.json (a `gcs run`), the true targets and obstacles are shown, marked as "
+            "truth. Runs until interrupted."
+        ),
+    )
+    replay_cmd.add_argument("run_dir", metavar="RUN_DIR", help="the run folder")
+    replay_cmd.add_argument(
+        "--http", default="127.0.0.1:8080", metavar="HOST:PORT",
+        help="where to serve the page (default 127.0.0.1:8080; port 0 picks one)",
+    )  # fmt: skip
+    replay_cmd.set_defaults(run=_replay)
 
     camp = commands.add_parser(
         "campaign",

@@ -19,9 +19,10 @@ and the time limit.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -74,6 +75,14 @@ LEAN_STREAMS_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_PROXIMITY_STATE: 0.2,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 0.2,
 }
+
+
+class PacketLog(Protocol):
+    """Sees every datagram the station receives and sends (``flight.tlog``)."""
+
+    def received(self, data: bytes, now_s: float) -> None: ...
+
+    def sent(self, data: bytes, now_s: float) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -166,17 +175,28 @@ class GroundStation(Node):
         #: client event: a vehicle's MISSION_ACK and its MISSION_ITEM_REACHED may land in
         #: one period, and an item number means the plan the vehicle held when it sent it.
         self._inbox: list[Any] = []
+        self.packet_log: PacketLog | None = None
 
     # -- node hooks ---------------------------------------------------------------
+    def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
+        if self.packet_log is not None:
+            self.packet_log.received(data, now_s)
+        super().receive_datagram(data, addr, now_s)
+        self._collect()
+
+    def datagrams_to_send(self, now_s: float | None = None) -> list[tuple[bytes, Address | None]]:
+        out = super().datagrams_to_send(now_s)
+        if out and self.packet_log is not None:
+            when = self.now_s or 0.0
+            for data, _ in out:
+                self.packet_log.sent(data, when)
+        return out
+
     def get_timer(self) -> float | None:
         deadline = super().get_timer()
         if self._next_process_s is None:
             return deadline
         return self._next_process_s if deadline is None else min(deadline, self._next_process_s)
-
-    def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
-        super().receive_datagram(data, addr, now_s)
-        self._collect()
 
     def handle_timer(self, now_s: float) -> None:
         super().handle_timer(now_s)
@@ -352,7 +372,7 @@ class GroundStation(Node):
 
     def status_line(self) -> str:
         """One line for the live display: mode, roles, targets, coverage, sim time."""
-        roles = " ".join(f"{sid}:{role}" for sid, role in self.strategy.roles().items())
+        roles = roles_text(self.strategy.roles())
         targets = self.targets()
         pinned = sum(1 for t in targets if t.pinpointed_s is not None)
         return (
@@ -393,6 +413,18 @@ class GroundStation(Node):
             "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
         }
+
+
+#: Up to this many vehicles the status line lists each one's role; past it, it counts them.
+ROLES_LISTED_UP_TO = 8
+
+
+def roles_text(roles: Mapping[int, str]) -> str:
+    """``1:search 2:pinpoint t1`` up to 8 vehicles, else ``search 60, pinpoint 3, lost 1``."""
+    if len(roles) <= ROLES_LISTED_UP_TO:
+        return " ".join(f"{sid}:{role}" for sid, role in roles.items())
+    counts = Counter(role.split(" ")[0] for role in roles.values())
+    return ", ".join(f"{role} {n}" for role, n in counts.most_common())
 
 
 def _finite(value: float) -> float | None:
