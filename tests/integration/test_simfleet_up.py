@@ -270,10 +270,13 @@ def test_mission_upload_under_garbage_completes_and_the_vehicle_flies_it(
     finally:
         stop.set()
         sprayer.join(2.0)
+        sprayed = len(fleet.stdout)
     assert upload_s < 5.0
-    # The rate was "several hundred per second", and the fleet counted the garbage.
+    # The rate was "several hundred per second", and the fleet counted the garbage: a
+    # status line printed once the spray is over holds all of it (a false start byte can
+    # hold a few datagrams as the tail of a cut frame, so the first line holds little).
     assert sent[0] > 300
-    line = fleet.wait_for_line(r"bad=[1-9]", timeout_s=8.0)
+    line = fleet.wait_for_line(r"bad=[1-9]", timeout_s=8.0, after=sprayed)
     assert int(re.search(r"bad=(\d+)", line)[1]) > 100  # type: ignore[index]
 
 
