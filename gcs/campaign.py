@@ -60,6 +60,7 @@ COLUMNS = (
     "distance_flown_m",
     "waypoints",
     "min_clearance_m",
+    "min_separation_m",
 )
 
 CSV_NAME = "campaign.csv"
@@ -174,6 +175,7 @@ def row_of(
         "distance_flown_m": _num(sum(report["distance_flown_m"].values())),
         "waypoints": str(sum(report["waypoints_sent"].values())),
         "min_clearance_m": _num(min(clearances) if clearances else None),
+        "min_separation_m": _num(truth.get("min_vehicle_separation_m")),
     }
 
 

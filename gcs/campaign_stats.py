@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.score import COLLISION_SEPARATION_M, SAFE_SEPARATION_M
 from protocol.mission_file import MissionPlan
 
 #: The Puma's trim speed (paper: 81.8 kt), the speed the vehicles search at.
@@ -125,6 +126,31 @@ def summary_table(rows: Sequence[dict[str, str]], strategies: Sequence[str], bou
     return head + "\n".join(lines) + "\n"
 
 
+def separation_table(rows: Sequence[dict[str, str]], strategies: Sequence[str]) -> str:
+    """The per-strategy table of the closest two vehicles came (markdown)."""
+    head = (
+        "| strategy | runs | min separation (m) | median of run minima (m) | "
+        f"runs under {COLLISION_SEPARATION_M:.0f} m | runs under {SAFE_SEPARATION_M:.0f} m |\n"
+        "| --- | ---: | ---: | ---: | ---: | ---: |\n"
+    )
+    lines = []
+    for s in strategies:
+        # Empty for a one-vehicle mission: nothing to separate.
+        minima = [
+            float(r["min_separation_m"])
+            for r in rows
+            if r["strategy"] == s and r["min_separation_m"]
+        ]
+        if not minima:
+            continue
+        lines.append(
+            f"| {s} | {len(minima)} | {min(minima):.1f} | {quantile(minima, 0.5):.1f} "
+            f"| {sum(m < COLLISION_SEPARATION_M for m in minima)} "
+            f"| {sum(m < SAFE_SEPARATION_M for m in minima)} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
 def write_summary(
     out_dir: Path, plan: MissionPlan, spec: object, rows: Sequence[dict[str, str]]
 ) -> None:
@@ -138,6 +164,10 @@ def write_summary(
         "with real MAVLink encoding over the in-memory link, one seed per run (targets drawn "
         "from the seed where the mission says `random_targets`).\n\n"
         + summary_table(rows, strategies, bound)
+        + "\n"
+        + "Separation: the closest two vehicles came in each run (3-D, from truth.json); "
+        f"under {COLLISION_SEPARATION_M:.0f} m is a collision.\n\n"
+        + separation_table(rows, strategies)
         + "\n"
         f"Coverage bound T* = A / (N W v) = {bound.area_m2:.0f} m2 / ({bound.vehicles} x "
         f"{bound.sweep_width_m:.0f} m x {bound.speed_mps} m/s) = {bound.t_star_s:.0f} s, with "

@@ -23,7 +23,7 @@ from typing import Any, TextIO
 
 from gcs.run_folder import write_results
 from gcs.run_log import EventLog
-from gcs.score import TargetScore, score_targets
+from gcs.score import COLLISION_SEPARATION_M, TargetScore, score_targets
 from gcs.serve import serve
 from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation
 from protocol.links.lockstep import LockstepNetwork
@@ -237,4 +237,12 @@ def format_score(outcome: RunOutcome) -> str:
         if worst is not None:
             verdict = "no collision" if worst >= 0 else "COLLISION"
             lines.append(f"  closest approach to an obstacle's edge: {worst:.1f} m ({verdict})")
+    separation = outcome.truth.get("min_vehicle_separation_m")
+    if separation is not None:
+        a, b = outcome.truth["min_vehicle_separation_pair"]
+        verdict = "COLLISION" if separation < COLLISION_SEPARATION_M else "no collision"
+        lines.append(
+            f"  closest approach of two vehicles: {separation:.1f} m, {a} and {b} at "
+            f"t={outcome.truth['min_vehicle_separation_time_s']:.0f} s ({verdict})"
+        )
     return "\n".join(lines)

@@ -10,6 +10,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+#: Two vehicles closer than this (metres, 3-D, centre to centre) have collided:
+#: a Puma's main rotor is about 15 m across.
+COLLISION_SEPARATION_M = 15.0
+#: The separation the fleet is meant to keep, metres.
+SAFE_SEPARATION_M = 100.0
+
 
 @dataclass(frozen=True)
 class TargetScore:

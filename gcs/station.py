@@ -32,6 +32,7 @@ from gcs.fleet_view import (
     VehicleLost,
     WaypointReached,
 )
+from gcs.layers import layer_offset_m
 from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
 from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
@@ -250,7 +251,7 @@ class GroundStation(Node):
                     seq,
                     lat,
                     lon,
-                    self.plan.altitude_m,
+                    self.plan.altitude_m + layer_offset_m(sid, self.plan.swarm.size),
                     acceptance_radius_m=w.acceptance_radius_m,
                     current=seq == 0,
                 )

@@ -4,8 +4,9 @@ The host owns the :class:`~simfleet.sim.Fleet` and one
 :class:`~simfleet.vehicle.MavlinkVehicle` per vehicle; it steps the
 simulation in control periods up to the time it is asked for and hands
 each vehicle its new state and the route items it reached. It also keeps
-the truth the ground station never sees (``truth.json``): the true targets
-and each vehicle's closest approach to each obstacle. No sockets, no
+the truth the ground station never sees (``truth.json``): the true targets,
+each vehicle's closest approach to each obstacle and the closest two of
+its vehicles came to each other. No sockets, no
 clock: the UDP runtime and the lockstep runner both drive it.
 """
 
@@ -135,8 +136,24 @@ class FleetHost:
                 for o in self.mission.world.obstacles
             ],
             "min_obstacle_clearance_m": per_vehicle,
+            **self._separation_truth(ids),
             "obstacle_clearance_m": {
                 str(sid): [round(float(c), 2) for c in row]
                 for sid, row in zip(ids, self._clearance_m, strict=True)
             },
+        }
+
+    def _separation_truth(self, ids: list[int]) -> dict[str, Any]:
+        """The closest approach of two hosted vehicles (None for fewer than two)."""
+        sep = self.fleet.separation
+        if sep.pair[0] < 0:
+            return {
+                "min_vehicle_separation_m": None,
+                "min_vehicle_separation_pair": None,
+                "min_vehicle_separation_time_s": None,
+            }
+        return {
+            "min_vehicle_separation_m": round(sep.distance_m, 2),
+            "min_vehicle_separation_pair": [ids[sep.pair[0]], ids[sep.pair[1]]],
+            "min_vehicle_separation_time_s": round(sep.time_s, 2),
         }

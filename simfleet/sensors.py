@@ -8,7 +8,11 @@ relative bearings [-SECTOR_HALF_ANGLE, 0] and starboard [0, +SECTOR_HALF_ANGLE]
 from the nose, each with a range limit. They see the edge of an obstacle
 circle: the range is the distance to the nearest point of the circle that
 lies in the sector, and the sector alerts when that is within range. An
-obstacle dead ahead is in both. The sensors cannot tell moving from static.
+obstacle dead ahead is in both. The sensors cannot tell moving from static,
+nor an obstacle from another aircraft: in a fleet each vehicle also sees the
+others, as circles of :data:`VEHICLE_RADIUS_M` moving at their velocity
+(the paper: "the possibility of a collision with an obstacle or another
+aircraft").
 
 The proximity geometry is written once per vehicle (:func:`_proximity_one`,
 scalar); the fleet step calls its compiled kernel and :func:`proximity`
@@ -28,10 +32,17 @@ from geometry.circles import fitness
 from geometry.compiled import kernel
 from simfleet.world import Obstacles, Targets
 
-#: Half-width of each sector, rad. 60 deg either side of the nose: wide enough
-#: that an obstacle being passed stays in view until it is well abeam, so the
-#: vehicle does not turn back into it; narrow enough to ignore what is beside it.
-SECTOR_HALF_ANGLE_RAD = math.radians(60.0)
+#: Half-width of each sector, rad: 90 deg, the sectors reach from the nose to
+#: the beam. An obstacle being passed stays in view until it is abeam, so the
+#: vehicle does not turn back into it; and another aircraft converging at a
+#: shallow angle, which keeps a bearing of 90 deg less half the angle between the
+#: tracks, is seen (at 60 deg every convergence under 60 deg went unseen).
+SECTOR_HALF_ANGLE_RAD = math.radians(90.0)
+
+#: Radius of the circle another Puma shows the proximity sensors, metres: its
+#: main rotor is about 15 m across. Also the separation under which two
+#: vehicles count as collided (half a rotor each).
+VEHICLE_RADIUS_M = 7.5
 
 
 def scan_fitness(
@@ -74,7 +85,7 @@ class ProximityReading:
     ----------
     port_range_m, starboard_range_m : ndarray, shape (n,)
         Range to the nearest obstacle edge in each sector, metres; +inf when
-        nothing is within range.
+        nothing is within range, NaN before the first reading.
     """
 
     port_range_m: NDArray[np.float64]
@@ -103,9 +114,9 @@ class ProximityReading:
         )
 
     @staticmethod
-    def clear(n: int) -> ProximityReading:
-        """Nothing in range for any of `n` vehicles."""
-        return ProximityReading(np.full(n, np.inf), np.full(n, np.inf), any_alert=False)
+    def unread(n: int) -> ProximityReading:
+        """No reading yet for any of `n` vehicles: NaN ranges, no alert."""
+        return ProximityReading(np.full(n, np.nan), np.full(n, np.nan), any_alert=False)
 
 
 def _sector_range_m(
@@ -149,11 +160,18 @@ def _proximity_one(
     centre_east_m: NDArray[np.float64],
     radius_m: NDArray[np.float64],
     range_m: float,
+    skip: int,
 ) -> tuple[float, float]:
-    """(port, starboard) range of one vehicle, metres; inf when nothing is within range."""
+    """(port, starboard) range of one vehicle, metres; inf when nothing is within range.
+
+    Circle `skip` is ignored (the vehicle itself, when the circles include the
+    fleet's vehicles; -1 for none).
+    """
     port = math.inf
     starboard = math.inf
     for j in range(radius_m.shape[0]):
+        if j == skip:
+            continue
         d_north = centre_north_m[j] - north_m
         d_east = centre_east_m[j] - east_m
         # Obstacles are sparse, and no point of a circle is nearer than d - r.
@@ -194,7 +212,14 @@ def _proximity_rows(
     starboard = np.empty(n)
     for i in range(n):
         port[i], starboard[i] = proximity_kernel(
-            north_m[i], east_m[i], psi_rad[i], centre_north_m, centre_east_m, radius_m, range_m[i]
+            north_m[i],
+            east_m[i],
+            psi_rad[i],
+            centre_north_m,
+            centre_east_m,
+            radius_m,
+            range_m[i],
+            -1,
         )
     return port, starboard
 
@@ -207,7 +232,8 @@ def proximity(
     time_s: float,
     range_m: NDArray[np.float64],
 ) -> ProximityReading:
-    """Read both proximity sensors of every vehicle.
+    """Read both proximity sensors of every vehicle, obstacles only (the fleet step
+    adds the other vehicles, :func:`simfleet.sim.fly`).
 
     Parameters
     ----------

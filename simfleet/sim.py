@@ -56,7 +56,7 @@ from simfleet.model import (
     _propagate_rows,
     ned_velocity_mps,
 )
-from simfleet.sensors import ProximityReading, proximity_kernel, scan_fitness
+from simfleet.sensors import VEHICLE_RADIUS_M, ProximityReading, proximity_kernel, scan_fitness
 from simfleet.world import World
 
 # Compiled code freezes module-level ints, not class attributes.
@@ -219,7 +219,7 @@ def trimmed_state(
         integral=np.zeros((n, 4)),
         heading_command_rad=np.array(psi_rad, dtype=np.float64),
         heading_offset_rad=np.zeros(n),
-        proximity=ProximityReading.clear(n),
+        proximity=ProximityReading.unread(n),
         avoidance_hold_m=np.zeros(n),
     )
 
@@ -239,15 +239,12 @@ def control_update(
     inputs, same outputs. :func:`fly` is ``dm.control_substeps`` of these,
     each followed by :func:`advance`, in one compiled call.
     """
-    obstacles = world.obstacles
     out, any_alert = _run_rows(
         dm, config, world, state, steering, state.x, state.position_ned_m,
         state.velocity_ned_mps, substeps=1, integrate=False,
     )  # fmt: skip
     controls, integral, heading, offset, hold, port, starboard = out
-    reading = (
-        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
-    )
+    reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s,
         x=state.x,
@@ -406,17 +403,31 @@ def _fly_rows(
 
     Every array argument up to `starboard_range_m` is updated in place. The
     obstacles' centres are taken at each controller update's time, as
-    :meth:`simfleet.world.Obstacles.centres_at` gives them. Returns whether a
-    sensor alerts at the last update.
+    :meth:`simfleet.world.Obstacles.centres_at` gives them; the other
+    vehicles, which the sensors see too, where their position and velocity at
+    the step's start put them (at most one step, 0.2 s, of extrapolation).
+    Returns whether a sensor alerts at the last update.
     """
     n_obstacles = obstacle_radius_m.shape[0]
-    centre_n = np.empty((periods, n_obstacles))
-    centre_e = np.empty((periods, n_obstacles))
+    n_vehicles = x.shape[0]
+    # What the proximity sensors see: the obstacles, then every vehicle (each skips
+    # itself), the vehicles moving at their velocity from the step's start, the
+    # same for all of them whatever order they are flown in below.
+    n_circles = n_obstacles + n_vehicles
+    radius = np.empty(n_circles)
+    radius[:n_obstacles] = obstacle_radius_m
+    radius[n_obstacles:] = VEHICLE_RADIUS_M
+    centre_n = np.empty((periods, n_circles))
+    centre_e = np.empty((periods, n_circles))
     for k in range(periods):
         t = time_s + k * control_dt_s
         for j in range(n_obstacles):
             centre_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
             centre_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
+        for j in range(n_vehicles):
+            lead_s = k * control_dt_s
+            centre_n[k, n_obstacles + j] = position_ned_m[j, 0] + velocity_ned_mps[j, 0] * lead_s
+            centre_e[k, n_obstacles + j] = position_ned_m[j, 1] + velocity_ned_mps[j, 1] * lead_s
     error = np.empty(4)
     rate = np.empty(4)
     x_next = np.empty(9)
@@ -428,24 +439,19 @@ def _fly_rows(
             north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
             v_north, v_east = velocity_ned_mps[i, 0], velocity_ned_mps[i, 1]
             speed_mps = math.sqrt(v_north * v_north + v_east * v_east)
+            me = n_obstacles + i
             near = False
-            if n_obstacles:
-                # The sensor's own first test, here: with none in reach (most
-                # periods) the call with its arrays is skipped.
-                for j in range(n_obstacles):
-                    d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
-                    reach = proximity_range_m[i] + obstacle_radius_m[j]
-                    near |= d_north * d_north + d_east * d_east <= reach * reach
-                port_range_m[i], starboard_range_m[i] = math.inf, math.inf
+            # The sensor's own first test, here: with nothing in reach (most
+            # periods) the call with its arrays is skipped.
+            for j in range(n_circles):
+                d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
+                reach = proximity_range_m[i] + radius[j]
+                near |= j != me and d_north * d_north + d_east * d_east <= reach * reach
+            previous = min(port_range_m[i], starboard_range_m[i])
+            port_range_m[i], starboard_range_m[i] = math.inf, math.inf
             if near:
                 port_range_m[i], starboard_range_m[i] = proximity_kernel(
-                    north,
-                    east,
-                    psi,
-                    centre_n[k],
-                    centre_e[k],
-                    obstacle_radius_m,
-                    proximity_range_m[i],
+                    north, east, psi, centre_n[k], centre_e[k], radius, proximity_range_m[i], me
                 )
             port, starboard = port_range_m[i], starboard_range_m[i]
             alert = min(port, starboard) < math.inf
@@ -453,7 +459,13 @@ def _fly_rows(
             side, hold = 0.0, 0.0
             if avoidance_enabled[i]:
                 side, hold = avoidance_kernel(
-                    was, avoidance_hold_m[i], port, starboard, speed_mps * control_dt_s
+                    was,
+                    avoidance_hold_m[i],
+                    port,
+                    starboard,
+                    previous,
+                    control_dt_s,
+                    speed_mps * control_dt_s,
                 )
             avoidance_hold_m[i] = hold
             offset = side * AVOIDANCE_OFFSET_RAD
@@ -597,7 +609,6 @@ def fly(
     ``dm.controller_dt_s``. `gust_mps`, shape (n, 3), is added to the body
     velocity at the end of the step. Pure: same inputs, same outputs.
     """
-    obstacles = world.obstacles
     x = state.x.copy()
     position = state.position_ned_m.copy()
     velocity = state.velocity_ned_mps.copy()
@@ -608,9 +619,7 @@ def fly(
     if gust_mps is not None:
         x[:, S.U : S.W + 1] += gust_mps
     controls, integral, heading, offset, hold, port, starboard = out
-    reading = (
-        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
-    )
+    reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s + dm.control_dt_s,
         x=x,
@@ -623,6 +632,54 @@ def fly(
         proximity=reading,
         avoidance_hold_m=hold,
     )
+
+
+@kernel
+def _closest_pair(
+    before_m: NDArray[np.float64], after_m: NDArray[np.float64]
+) -> tuple[float, int, int, float]:
+    """Closest 3-D approach of any two vehicles over one step: (distance_m, i, j, fraction).
+
+    Each vehicle is taken to move in a straight line from `before_m` to
+    `after_m` (rows of NED positions) over the step, so an encounter faster
+    than the step is not missed; `fraction` (0..1) says when in the step the
+    minimum falls. (inf, -1, -1, 0) for fewer than two vehicles.
+    """
+    best, best_i, best_j, best_f = math.inf, -1, -1, 0.0
+    n = before_m.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            r0 = before_m[i] - before_m[j]
+            dr = (after_m[i] - after_m[j]) - r0
+            dr_sq = dr[0] * dr[0] + dr[1] * dr[1] + dr[2] * dr[2]
+            f = 0.0
+            if dr_sq > 0.0:
+                f = min(1.0, max(0.0, -(r0[0] * dr[0] + r0[1] * dr[1] + r0[2] * dr[2]) / dr_sq))
+            d = r0 + f * dr
+            distance = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            if distance < best:
+                best, best_i, best_j, best_f = distance, i, j, f
+    return best, best_i, best_j, best_f
+
+
+@dataclass(frozen=True)
+class Separation:
+    """The closest two vehicles have come (3-D), and when.
+
+    Attributes
+    ----------
+    distance_m : float
+        Smallest distance between two vehicles' centres so far, metres (inf
+        for fewer than two vehicles).
+    pair : tuple of int
+        The two vehicles (0-based, lower first); (-1, -1) if none.
+    time_s : float
+        Simulation time it happened, seconds.
+    """
+
+    distance_m: float = math.inf
+    pair: tuple[int, int] = (-1, -1)
+    time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -845,6 +902,8 @@ class Fleet:
         self._target_altitude_m = cruise.copy()
         self._acceptance_m = np.array([c.acceptance_radius_m for c in self._configs])
         self._orbiting = np.ones(n, dtype=bool)
+        self._separation = Separation()
+        self._track_separation(self._state.position_ned_m, 0.0)
 
     @property
     def size(self) -> int:
@@ -958,8 +1017,22 @@ class Fleet:
             if self._gust_mps > 0.0
             else None
         )
-        self._state = fly(self._dm, self._packed, self._world, self._state, steering, gust)
+        before = self._state
+        self._state = fly(self._dm, self._packed, self._world, before, steering, gust)
+        self._track_separation(before.position_ned_m, self._dm.control_dt_s)
         return events
+
+    @property
+    def separation(self) -> Separation:
+        """The closest approach of two vehicles since the start (checked every step)."""
+        return self._separation
+
+    def _track_separation(self, before_m: NDArray[np.float64], step_s: float) -> None:
+        """Fold the step just flown (`step_s` seconds, from `before_m`) into the separation."""
+        distance, i, j, fraction = _closest_pair(before_m, self._state.position_ned_m)
+        if distance < self._separation.distance_m:
+            when_s = self._state.time_s - (1.0 - fraction) * step_s
+            self._separation = Separation(distance, (i, j), when_s)
 
     def snapshot(self) -> FleetSnapshot:
         """All vehicles' telemetry as arrays (computes the primary sensor's fitness)."""

@@ -49,6 +49,9 @@ LOST = "lost"
 # Zero readings this recent seed a new target's constraints: about 100 s of a
 # four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
 _RECENT_READINGS = 2000
+# Distance between neighbouring vehicles' migration points, metres: twice the 200 m
+# acceptance radius, so no two acceptance circles overlap.
+_MIGRATION_SPACING_M = 400.0
 
 
 class SearchStrategy(Protocol):
@@ -376,9 +379,18 @@ class SwarmSearch:
         return head
 
     def _enter(self, vehicle_id: int, now_s: float) -> None:
-        if vehicle_id not in self._entered:
-            self._entered.add(vehicle_id)
-            self._events.append(EnteredArea(now_s, vehicle_id))
+        if vehicle_id in self._entered:
+            return
+        self._entered.add(vehicle_id)
+        self._events.append(EnteredArea(now_s, vehicle_id))
+        # A migration point not yet reached has done its job once the vehicle is in
+        # the area: flying on to it would only loop back toward the area's edge.
+        plan = self._plans[vehicle_id]
+        if any(w.why == MIGRATE for w in plan):
+            kept = [w for w in plan if w.why != MIGRATE]
+            plan.clear()
+            plan.extend(kept)
+            self._replan.add(vehicle_id)
 
     def _area_searched(self) -> bool:
         # The pattern has nothing left and no search point is still waiting to be flown.
@@ -402,10 +414,8 @@ class SwarmSearch:
         if self._role[vehicle_id] != SEARCH:
             return self._pinpoint_points(vehicle_id, start)
         if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:
-            # Migration: the nearest point of the area, one acceptance radius inside, so
-            # that reaching it means being in the area.
             self._migration_issued.add(vehicle_id)
-            north_m, east_m = self._config.area.nearest_inside(*start, acceptance_m)
+            north_m, east_m = self._migration_point(vehicle_id, start)
             return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
         point = self._pattern.next_point(vehicle_id, *start)
         if point is not None:
@@ -422,6 +432,28 @@ class SwarmSearch:
         if self._role[vehicle_id] == SEARCH:
             return []
         return self._generate(vehicle_id, now_s)
+
+    def _migration_point(self, vehicle_id: int, start: tuple[float, float]) -> tuple[float, float]:
+        """Where a vehicle enters the area: one acceptance radius inside (so reaching it
+        means being in the area), the fleet's points spread across the approach.
+
+        The nearest point of the area is one point for every vehicle coming from a
+        corner; instead the k-th vehicle (in id order) of n aims
+        ``(k - (n - 1) / 2)`` spacings to the right of it, across its approach to
+        the area's centre. Vehicles abreast in id order, as a swarm starts, fan
+        out instead of converging.
+        """
+        area = self._config.area
+        inset_m = self._config.acceptance_radius_m
+        ids = sorted(self._config.vehicle_ids)
+        across_m = (ids.index(vehicle_id) - 0.5 * (len(ids) - 1)) * _MIGRATION_SPACING_M
+        centre = (0.5 * sum(area.north_m), 0.5 * sum(area.east_m))
+        heading = math.atan2(centre[1] - start[1], centre[0] - start[0])
+        north_m, east_m = area.nearest_inside(*start, inset_m)
+        # Right of a heading psi is psi + 90 deg: (-sin psi, cos psi) in (north, east).
+        return area.nearest_inside(
+            north_m - across_m * math.sin(heading), east_m + across_m * math.cos(heading), inset_m
+        )
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
         track = self._active

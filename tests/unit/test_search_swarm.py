@@ -221,7 +221,8 @@ def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -
 
 def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() -> None:
     targets = [(800.0, 1000.0), (2600.0, 2900.0), (3400.0, 700.0)]
-    f = fleet(targets=targets, fitness_sigma=0.02)
+    # A noise seed under which a target turns up while the team is busy.
+    f = fleet(targets=targets, fitness_sigma=0.02, seed=3)
     f.run_until(f.strategy.done, 3600.0)
     estimates = f.strategy.targets()
     assert len(estimates) == 3

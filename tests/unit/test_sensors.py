@@ -70,9 +70,10 @@ def test_behind_and_abeam_outside_the_sectors_are_not_seen() -> None:
 
 
 def test_sectors_turn_with_the_heading() -> None:
-    # Obstacle due east; heading north it is abeam (unseen), heading east it is ahead.
+    # Obstacle due east; heading north-west it is behind the beam (unseen), heading
+    # east it is ahead.
     obs = obstacle(0.0, 200.0, 30.0)
-    assert not read(obs, psi_deg=0.0).starboard_alert[0]
+    assert not read(obs, psi_deg=-45.0).starboard_alert[0]
     heading_east = read(obs, psi_deg=90.0)
     assert heading_east.port_alert[0] and heading_east.starboard_alert[0]
     # Heading north-east (45 deg) it is 45 deg to port.

@@ -99,7 +99,9 @@ def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant()
 def test_one_step_is_its_controller_periods_in_one_compiled_call(dm) -> None:
     """fly (what Fleet.step runs) is dm.control_substeps times control_update
     then advance, to rounding (the moving obstacles are placed at t0 + k dt, not
-    at a time summed period by period), past moving obstacles, orbiting or not."""
+    at a time summed period by period), past moving obstacles, orbiting or not.
+    The vehicles are kilometres apart: within sensor range fly sees the others
+    where the step's start puts them, not where each period does."""
     assert dm.control_substeps == DEFAULT_CONTROL_SUBSTEPS > 1
     assert dm.controller_dt_s == pytest.approx(DEFAULT_CONTROL_DT_S / DEFAULT_CONTROL_SUBSTEPS)
     world = World(
@@ -113,11 +115,11 @@ def test_one_step_is_its_controller_periods_in_one_compiled_call(dm) -> None:
     )
     cfg = pack_config([VehicleConfig()] * 3, dm.controller_dt_s)
     start = trimmed_state(
-        dm, np.zeros(3), np.array([0.0, 300.0, 600.0]), np.full(3, ALT_M), np.zeros(3)
+        dm, np.zeros(3), np.array([0.0, 3000.0, 6000.0]), np.full(3, ALT_M), np.zeros(3)
     )
     steering = Steering(
         np.full(3, 3000.0),
-        np.array([0.0, 1000.0, -2000.0]),
+        np.array([0.0, 4000.0, 4000.0]),
         np.full(3, ALT_M),
         np.array([False, False, True]),
     )
@@ -338,8 +340,11 @@ def test_telemetry_snapshot_holds_what_a_mavlink_node_needs(dm) -> None:
     assert t.proximity.starboard_range_m == pytest.approx(278.4, abs=0.5)
     assert t.proximity.heading_offset_rad == pytest.approx(math.pi / 2)
     assert t.current_index == 0
-    far = fleet.telemetry(1)  # 300 m east, heading north: nothing in its sectors
-    assert far.proximity.port_range_m is None and not far.proximity.starboard_alert
+    # 300 m east, heading north: vehicle 0, turning toward it, is just in range abeam
+    # to port; closing that slowly it sets off no avoidance.
+    far = fleet.telemetry(1)
+    assert far.proximity.port_alert and not far.proximity.starboard_alert
+    assert far.proximity.heading_offset_rad == 0.0
     fleet.set_route(1, [Waypoint(5000.0, 300.0)])
     run(fleet, 46.5)  # vehicle 1 now about 300 m abeam of the target's centre
     t1 = fleet.telemetry(1)
