@@ -13,13 +13,15 @@ so the fleet step (:mod:`simfleet.sim`) keeps a little state per vehicle
   the turn from one side to the other as the nearer edge changes. It changes
   only when the sector on the side being turned to alerts alone (something
   new there, or a moving obstacle crossing ahead to that side);
-- an alert starts an avoidance only while the range closes fast enough to
-  close within :data:`AVOIDANCE_TAU_S` (range over closing rate, the "range
-  tau" of airborne collision avoidance, TCAS): what holds its range, closes
-  slowly or falls behind (another aircraft flying alongside, an obstacle
-  passing well abeam) is no threat, and turning away from it only sends the
-  vehicle toward a third. Before the first reading there is no range to
-  compare (NaN), so nothing already in view at the start sets off a turn;
+- an alert starts an avoidance only while a sector's range closes fast
+  enough to close within :data:`AVOIDANCE_TAU_S` (range over closing rate,
+  the "range tau" of airborne collision avoidance, TCAS): what holds its
+  range, closes slowly or falls behind (another aircraft flying alongside, an
+  obstacle passing well abeam) is no threat, and turning away from it only
+  sends the vehicle toward a third. Before the first reading there is no
+  range to compare (NaN), so nothing already in view at the start sets off a
+  turn. For the same reason a turn toward a sector that closes, away from one
+  that no longer does, is reversed;
 - after the sensors clear, the avoidance heading is held a little longer:
   half the last alert range (the largest distance still to go, along the
   track, before anything seen within a 60 deg sector is abeam) plus
@@ -42,7 +44,7 @@ AVOIDANCE_OFFSET_RAD = math.pi / 2.0
 #: An alert starts an avoidance when range / closing rate is under this, seconds.
 #: An obstacle dead ahead at the 300 m range closes in 7 s; one that would pass
 #: 260 m abeam, seen 60 deg off the nose, in 14 s.
-AVOIDANCE_TAU_S = 20.0
+AVOIDANCE_TAU_S = 10.0
 
 #: Distance flown on the avoidance heading after the sensors clear, beyond half
 #: the last alert range, metres.
@@ -70,21 +72,30 @@ offset_kernel = kernel(_offset)
 _offset_ufunc = ufunc("float64(float64, float64)", _offset)
 
 
+@kernel
+def _closes(range_m: float, previous_m: float, period_s: float) -> bool:
+    """Whether a sector's range closes within :data:`AVOIDANCE_TAU_S` (False for a NaN
+    previous range: no reading yet; True for something newly in view)."""
+    return range_m * period_s < AVOIDANCE_TAU_S * (previous_m - range_m)
+
+
 def _avoidance_step(
     side: float,
     hold_m: float,
     port_range_m: float,
     starboard_range_m: float,
-    previous_nearest_m: float,
+    previous_port_m: float,
+    previous_starboard_m: float,
     period_s: float,
     distance_flown_m: float,
 ) -> tuple[float, float]:
     """(side, hold_m) after one control period: side +1 turns starboard, -1 port, 0 none.
 
     `hold_m` is the distance still to fly on the avoidance heading once the
-    sensors are clear; `previous_nearest_m` is the nearer of the two ranges at
-    the last call, `period_s` seconds ago (inf when clear, NaN before any
-    reading); `distance_flown_m` is what the vehicle flew since the last call.
+    sensors are clear; `previous_port_m` and `previous_starboard_m` are the
+    ranges at the last call, `period_s` seconds ago (inf when clear, NaN
+    before any reading); `distance_flown_m` is what the vehicle flew since the
+    last call.
     """
     nearest = min(port_range_m, starboard_range_m)
     if math.isinf(nearest):
@@ -92,13 +103,20 @@ def _avoidance_step(
             return 0.0, 0.0
         hold_m -= distance_flown_m
         return (side, hold_m) if hold_m > 0.0 else (0.0, 0.0)
-    # Written so that a NaN previous range (no reading yet) starts nothing either.
-    if side == 0.0 and not nearest * period_s < AVOIDANCE_TAU_S * (previous_nearest_m - nearest):
+    closes_port = _closes(port_range_m, previous_port_m, period_s)
+    closes_starboard = _closes(starboard_range_m, previous_starboard_m, period_s)
+    if side == 0.0 and not (closes_port or closes_starboard):
         return 0.0, 0.0
     only_port = math.isinf(starboard_range_m)
     only_starboard = math.isinf(port_range_m)
     if side == 0.0 or (side > 0.0 and only_starboard) or (side < 0.0 and only_port):
         side = 1.0 if offset_kernel(port_range_m, starboard_range_m) > 0.0 else -1.0
+    elif (side > 0.0 and closes_starboard and not closes_port) or (
+        side < 0.0 and closes_port and not closes_starboard
+    ):
+        # Turning toward something that closes, away from something that no longer
+        # does (another vehicle already turning off): turn the other way.
+        side = -side
     return side, 0.5 * nearest + HOLD_MARGIN_M
 
 
@@ -117,14 +135,14 @@ def avoidance_step(
     `previous` is the reading `period_s` seconds before it."""
     out_side = np.empty(side.shape)
     out_hold = np.empty(side.shape)
-    previous_nearest = np.minimum(previous.port_range_m, previous.starboard_range_m)
     for i in range(side.shape[0]):
         out_side[i], out_hold[i] = avoidance_kernel(
             float(side[i]),
             float(hold_m[i]),
             float(reading.port_range_m[i]),
             float(reading.starboard_range_m[i]),
-            float(previous_nearest[i]),
+            float(previous.port_range_m[i]),
+            float(previous.starboard_range_m[i]),
             period_s,
             float(distance_flown_m[i]),
         )

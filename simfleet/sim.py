@@ -447,7 +447,7 @@ def _fly_rows(
                 d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
                 reach = proximity_range_m[i] + radius[j]
                 near |= j != me and d_north * d_north + d_east * d_east <= reach * reach
-            previous = min(port_range_m[i], starboard_range_m[i])
+            previous_port, previous_starboard = port_range_m[i], starboard_range_m[i]
             port_range_m[i], starboard_range_m[i] = math.inf, math.inf
             if near:
                 port_range_m[i], starboard_range_m[i] = proximity_kernel(
@@ -463,7 +463,8 @@ def _fly_rows(
                     avoidance_hold_m[i],
                     port,
                     starboard,
-                    previous,
+                    previous_port,
+                    previous_starboard,
                     control_dt_s,
                     speed_mps * control_dt_s,
                 )

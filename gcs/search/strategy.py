@@ -25,6 +25,7 @@ import numpy as np
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
 from gcs.search.chromosome import ChromosomeGrid, mutate
 from gcs.search.config import SearchConfig
+from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
 from gcs.search.pattern import SearchPattern
@@ -45,13 +46,14 @@ from gcs.search.roles import choose_team, team_size
 SEARCH = "search"
 MIGRATE = "migrate"
 LOST = "lost"
+#: What a detour point around a predicted conflict is for (:mod:`gcs.search.conflicts`).
+DETOUR = "detour"
 
 # Zero readings this recent seed a new target's constraints: about 100 s of a
 # four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
 _RECENT_READINGS = 2000
-# Distance between neighbouring vehicles' migration points, metres: twice the 200 m
-# acceptance radius, so no two acceptance circles overlap.
-_MIGRATION_SPACING_M = 400.0
+# Angle between neighbouring vehicles' approaches to the area in migration, rad.
+_MIGRATION_FAN_RAD = math.radians(10.0)
 
 
 class SearchStrategy(Protocol):
@@ -153,6 +155,8 @@ class SwarmSearch:
         self._recent: deque[tuple[float, float, float]] = deque(maxlen=_RECENT_READINGS)
         self._events: list[SearchEvent] = []
         self._exhaustion_reported = False
+        self._probe = ConflictProbe()
+        self._probed_s = -math.inf
 
     # --- inputs -------------------------------------------------------------------
 
@@ -177,6 +181,10 @@ class SwarmSearch:
                     track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
                     self._refit(track, now_s)
         self._recent.append((north_m, east_m, fitness))
+        self._probe.report(vehicle_id, now_s, north_m, east_m)
+        if now_s - self._probed_s >= 1.0:
+            self._probed_s = now_s
+            self._resolve_conflicts()
 
     def waypoint_reached(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
         """Consume a waypoint the vehicle reports reached, and any planned before it.
@@ -194,6 +202,7 @@ class SwarmSearch:
         if vehicle_id not in self._alive:
             return
         self._alive.discard(vehicle_id)
+        self._probe.forget(vehicle_id)
         self._set_role(vehicle_id, LOST, now_s, "vehicle lost")
         self._replan.discard(vehicle_id)
         self._assign(now_s, f"vehicle {vehicle_id} lost")
@@ -400,6 +409,26 @@ class SwarmSearch:
 
     # --- plans ------------------------------------------------------------------------
 
+    def _resolve_conflicts(self) -> None:
+        # Both vehicles of a predicted conflict turn right (a detour point at the head of
+        # the plan); one already on its detour is left to fly it, until it is clear.
+        for v in self._alive:
+            plan = self._plans[v]
+            if plan and plan[0].why == DETOUR and self._probe.clear(v):
+                plan.popleft()
+                self._replan.add(v)
+        for pair in self._probe.conflicts():
+            for v in pair:
+                track = self._probe.track(v)
+                if v not in self._alive or track is None:
+                    continue
+                plan = self._plans[v]
+                if plan and plan[0].why == DETOUR:
+                    continue
+                north_m, east_m = track.detour()
+                plan.appendleft(Waypoint(north_m, east_m, self._config.acceptance_radius_m, DETOUR))
+                self._replan.add(v)
+
     def _plan_end(self, vehicle_id: int) -> tuple[float, float]:
         plan = self._plans[vehicle_id]
         if plan:
@@ -435,25 +464,38 @@ class SwarmSearch:
 
     def _migration_point(self, vehicle_id: int, start: tuple[float, float]) -> tuple[float, float]:
         """Where a vehicle enters the area: one acceptance radius inside (so reaching it
-        means being in the area), the fleet's points spread across the approach.
+        means being in the area), the fleet's approaches fanned out.
 
         The nearest point of the area is one point for every vehicle coming from a
-        corner; instead the k-th vehicle (in id order) of n aims
-        ``(k - (n - 1) / 2)`` spacings to the right of it, across its approach to
-        the area's centre. Vehicles abreast in id order, as a swarm starts, fan
-        out instead of converging.
+        corner; instead the k-th vehicle (in id order) of n heads
+        ``(k - (n - 1) / 2)`` times :data:`_MIGRATION_FAN_RAD` right of the area's
+        centre, to where that ray enters the area. Vehicles abreast in id order, as a
+        swarm starts, fan out instead of converging.
         """
         area = self._config.area
         inset_m = self._config.acceptance_radius_m
         ids = sorted(self._config.vehicle_ids)
-        across_m = (ids.index(vehicle_id) - 0.5 * (len(ids) - 1)) * _MIGRATION_SPACING_M
-        centre = (0.5 * sum(area.north_m), 0.5 * sum(area.east_m))
-        heading = math.atan2(centre[1] - start[1], centre[0] - start[0])
-        north_m, east_m = area.nearest_inside(*start, inset_m)
-        # Right of a heading psi is psi + 90 deg: (-sin psi, cos psi) in (north, east).
-        return area.nearest_inside(
-            north_m - across_m * math.sin(heading), east_m + across_m * math.cos(heading), inset_m
+        centre_n, centre_e = 0.5 * sum(area.north_m), 0.5 * sum(area.east_m)
+        heading = (
+            math.atan2(centre_e - start[1], centre_n - start[0])
+            + (ids.index(vehicle_id) - 0.5 * (len(ids) - 1)) * _MIGRATION_FAN_RAD
         )
+        d_n, d_e = math.cos(heading), math.sin(heading)
+        # Where the ray first enters the area shrunk by the inset (slab method), if
+        # it does; else the nearest point of that area.
+        low_n, low_e = area.nearest_inside(-math.inf, -math.inf, inset_m)
+        high_n, high_e = area.nearest_inside(math.inf, math.inf, inset_m)
+        enter, leave = 0.0, math.inf
+        for p, d, lo, hi in ((start[0], d_n, low_n, high_n), (start[1], d_e, low_e, high_e)):
+            if d == 0.0:
+                if not lo <= p <= hi:
+                    return area.nearest_inside(*start, inset_m)
+                continue
+            t1, t2 = (lo - p) / d, (hi - p) / d
+            enter, leave = max(enter, min(t1, t2)), min(leave, max(t1, t2))
+        if enter > leave:
+            return area.nearest_inside(*start, inset_m)
+        return area.nearest_inside(start[0] + enter * d_n, start[1] + enter * d_e, inset_m)
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
         track = self._active

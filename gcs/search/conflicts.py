@@ -1,0 +1,132 @@
+"""Conflict probe: which two vehicles are about to pass too close, from their positions alone.
+
+Air traffic control's short-term conflict alert (and the conflict detection and
+resolution of Kuchar and Yang, 2000): project each vehicle along its present
+ground velocity, find each pair's closest point of approach (CPA), and call a
+conflict when it falls within a look-ahead horizon and nearer than a minimum
+distance. The station knows only the positions its vehicles report, so the
+velocity is the displacement between two reports about a second apart.
+
+The resolution is the rules of the air's for aircraft meeting head on: both
+turn right (a detour point ahead and to the right of each); two vehicles
+crossing both turning right also open the distance, since each swings away
+from the other's track. This module only detects, places the detour and says
+when the encounter is over; the swarm search inserts the detour at the head of
+the vehicle's plan, ahead of what it was doing, and drops it once the vehicle
+is clear (a pinpoint pass is then flown a little later: passes offset in
+time).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Look-ahead over which a CPA counts, seconds. Two Pumas head on close at 84 m/s:
+#: 20 s is 1.7 km, time for a right turn through the 3 s heading lag to open them
+#: by a few hundred metres.
+HORIZON_S = 30.0
+#: A CPA nearer than this (horizontal, metres) is a conflict.
+CONFLICT_M = 300.0
+#: Distance to the detour point, metres, and its angle right of the track. Ahead
+#: and to the right, well outside the turning circle the vehicle's guidance assumes
+#: (720 m), so the vehicle turns right toward it at once (a point inside that
+#: circle is flown straight at until it leaves it).
+DETOUR_M = 1500.0
+DETOUR_ANGLE_RAD = math.radians(45.0)
+#: A detour is over once no other vehicle's CPA within the horizon is nearer than
+#: this many times :data:`CONFLICT_M` (hysteresis: turning back must not make a new
+#: conflict at once).
+CLEAR_FACTOR = 2.0
+#: Least interval between two velocity samples, seconds.
+SAMPLE_S = 1.0
+
+
+@dataclass(frozen=True)
+class Track:
+    """A vehicle's last position and ground velocity (north/east, metres and m/s)."""
+
+    north_m: float
+    east_m: float
+    velocity_north_mps: float
+    velocity_east_mps: float
+
+    def detour(self) -> tuple[float, float]:
+        """The detour point: :data:`DETOUR_M` ahead, :data:`DETOUR_ANGLE_RAD` right of track."""
+        heading = math.atan2(self.velocity_east_mps, self.velocity_north_mps) + DETOUR_ANGLE_RAD
+        return (
+            self.north_m + DETOUR_M * math.cos(heading),
+            self.east_m + DETOUR_M * math.sin(heading),
+        )
+
+
+def closest_approach(a: Track, b: Track) -> tuple[float, float]:
+    """(time_s, distance_m) of the closest approach of two tracks flown straight on.
+
+    The time is clamped at 0: tracks that are already opening have their CPA now.
+    """
+    rn, re = b.north_m - a.north_m, b.east_m - a.east_m
+    vn, ve = b.velocity_north_mps - a.velocity_north_mps, b.velocity_east_mps - a.velocity_east_mps
+    v_sq = vn * vn + ve * ve
+    t = 0.0 if v_sq == 0.0 else max(0.0, -(rn * vn + re * ve) / v_sq)
+    return t, math.hypot(rn + vn * t, re + ve * t)
+
+
+class ConflictProbe:
+    """Tracks from position reports; the pairs in conflict (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self._sample: dict[int, tuple[float, float, float]] = {}
+        self._tracks: dict[int, Track] = {}
+
+    def report(self, vehicle_id: int, now_s: float, north_m: float, east_m: float) -> None:
+        """A position report; the velocity is updated once a second has passed."""
+        last = self._sample.get(vehicle_id)
+        if last is None:
+            self._sample[vehicle_id] = (now_s, north_m, east_m)
+            return
+        dt = now_s - last[0]
+        if dt < SAMPLE_S:
+            return
+        self._tracks[vehicle_id] = Track(
+            north_m, east_m, (north_m - last[1]) / dt, (east_m - last[2]) / dt
+        )
+        self._sample[vehicle_id] = (now_s, north_m, east_m)
+
+    def track(self, vehicle_id: int) -> Track | None:
+        """The vehicle's latest track, None before two reports."""
+        return self._tracks.get(vehicle_id)
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop a vehicle (lost): it no longer counts in conflicts."""
+        self._sample.pop(vehicle_id, None)
+        self._tracks.pop(vehicle_id, None)
+
+    def clear(self, vehicle_id: int) -> bool:
+        """Whether no other vehicle's CPA within the horizon is under CLEAR_FACTOR x CONFLICT_M."""
+        mine = self._tracks.get(vehicle_id)
+        if mine is None:
+            return True
+        for other, track in self._tracks.items():
+            if other == vehicle_id:
+                continue
+            t, d = closest_approach(mine, track)
+            if 0.0 < t <= HORIZON_S and d < CLEAR_FACTOR * CONFLICT_M:
+                return False
+        return True
+
+    def conflicts(self) -> list[tuple[int, int]]:
+        """Pairs (lower id first) now farther apart than :data:`CONFLICT_M` whose CPA within
+        :data:`HORIZON_S` is nearer. Vehicles already that close (a swarm starting
+        abreast) are left to their proximity sensors: a detour there only turns one
+        into its other neighbour."""
+        ids = sorted(self._tracks)
+        pairs = []
+        for k, a in enumerate(ids):
+            for b in ids[k + 1 :]:
+                ta, tb = self._tracks[a], self._tracks[b]
+                t, d = closest_approach(ta, tb)
+                now_m = math.hypot(tb.north_m - ta.north_m, tb.east_m - ta.east_m)
+                if 0.0 < t <= HORIZON_S and d < CONFLICT_M <= now_m:
+                    pairs.append((a, b))
+        return pairs

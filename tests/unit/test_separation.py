@@ -1,0 +1,217 @@
+"""The swarm keeps apart: separation measured and reported, vehicles avoided and deconflicted."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.campaign import Task, row_of
+from gcs.campaign_stats import separation_table
+from gcs.launcher import RunOutcome, fly_lockstep, format_score
+from gcs.layers import LAYER_SPACING_M, layer_offset_m
+from gcs.score import COLLISION_SEPARATION_M
+from gcs.search import SearchConfig, make_strategy
+from gcs.search.config import STRATEGIES
+from gcs.search.conflicts import CONFLICT_M, ConflictProbe
+from protocol.mission_file import Area, load_mission
+from simfleet.fleet_host import FleetHost
+from simfleet.guidance import Waypoint
+from simfleet.model import S, discretise, puma_model
+from simfleet.puma_data import load_puma_tables
+from simfleet.sim import (
+    DEFAULT_CONTROL_DT_S,
+    DEFAULT_PHYSICS_SUBSTEPS,
+    Fleet,
+    StartPose,
+    VehicleConfig,
+)
+from simfleet.world import World
+
+ROOT = Path(__file__).resolve().parents[2]
+ALT_M = 1228.65
+SPEED_MPS = 42.08
+
+
+@pytest.fixture(scope="module")
+def dm():
+    return discretise(
+        puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS
+    )
+
+
+def head_on(dm, avoidance: bool) -> tuple[Fleet, list[float]]:
+    """Two Pumas 4 km apart on reciprocal tracks through one point; 120 s flown."""
+    starts = [StartPose(0.0, 0.0, ALT_M, 0.0), StartPose(4000.0, 0.0, ALT_M, math.pi)]
+    fleet = Fleet(
+        dm, World(), starts, VehicleConfig(avoidance_enabled=avoidance), np.random.default_rng(0)
+    )
+    fleet.set_route(0, [Waypoint(5000.0, 0.0)])
+    fleet.set_route(1, [Waypoint(-1000.0, 0.0)])
+    offsets: list[float] = []
+    for _ in range(round(120.0 / dm.control_dt_s)):
+        fleet.step()
+        offsets.extend(fleet.state.heading_offset_rad.tolist())
+    return fleet, offsets
+
+
+def test_separation_is_the_closest_approach_of_two_vehicles_between_steps(dm) -> None:
+    # Without avoidance, head on at 84 m/s: the closest approach falls between two
+    # samples of the 0.2 s step (16.8 m apart), and the fleet still finds it.
+    fleet, _ = head_on(dm, avoidance=False)
+    sep = fleet.separation
+    assert sep.pair == (0, 1)
+    assert sep.distance_m < 1.0
+    assert sep.time_s == pytest.approx(4000.0 / (2 * SPEED_MPS), abs=1.0)
+
+
+def test_two_vehicles_head_on_see_each_other_and_both_turn_right(dm) -> None:
+    # Seen 300 m off at 84 m/s closing, 3.6 s before impact: the turns open them by
+    # about 25 m, enough to miss; the station's layers and detours do the rest.
+    fleet, offsets = head_on(dm, avoidance=True)
+    assert fleet.separation.distance_m > COLLISION_SEPARATION_M
+    # Dead ahead of each other: the rules of the air's tie-break, both turn starboard.
+    assert max(offsets) == pytest.approx(math.pi / 2) and min(offsets) == 0.0
+    # No dance: once past, both fly on to their waypoints and the sensors are clear.
+    assert (fleet.state.heading_offset_rad == 0.0).all()
+    assert fleet.state.position_ned_m[0, 0] > 3000.0 > 1000.0 > fleet.state.position_ned_m[1, 0]
+
+
+def test_vehicles_flying_abreast_see_each_other_but_do_not_turn(dm) -> None:
+    # 150 m apart on parallel tracks, as a swarm starts: in view, never closing.
+    starts = [StartPose(0.0, 0.0, ALT_M, 0.0), StartPose(0.0, 150.0, ALT_M, 0.0)]
+    fleet = Fleet(dm, World(), starts, VehicleConfig(), np.random.default_rng(0))
+    for v in range(2):
+        fleet.set_route(v, [Waypoint(5000.0, 150.0 * v)])
+    for _ in range(round(30.0 / dm.control_dt_s)):
+        fleet.step()
+        assert (fleet.state.heading_offset_rad == 0.0).all()
+    assert fleet.state.proximity.starboard_alert[0] and fleet.state.proximity.port_alert[1]
+    assert fleet.separation.distance_m == pytest.approx(150.0, abs=1.0)
+
+
+def test_truth_and_score_report_the_closest_approach_of_two_vehicles() -> None:
+    mission = load_mission(ROOT / "missions" / "paper.yaml")
+    host = FleetHost(mission)
+    host.advance_to(5.0)
+    truth = host.truth()
+    spacing_m = mission.swarm.spacing_m
+    # They start abreast at the swarm's spacing, each heading for the area's centre.
+    assert spacing_m - 20.0 < truth["min_vehicle_separation_m"] <= spacing_m
+    a, b = truth["min_vehicle_separation_pair"]
+    assert b == a + 1
+    assert 0.0 <= truth["min_vehicle_separation_time_s"] <= 5.0
+    report = {
+        "mission": "m", "end_reason": "complete", "sim_time_s": 5.0, "wall_time_s": 1.0,
+        "coverage_fraction": 0.0,
+    }  # fmt: skip
+    near = {**truth, "min_vehicle_separation_m": 4.5, "min_vehicle_separation_pair": [1, 4]}
+    assert "two vehicles: 4.5 m, 1 and 4" in format_score(RunOutcome(report, near, []))
+    assert "(COLLISION)" in format_score(RunOutcome(report, near, []))
+    apart = format_score(RunOutcome(report, truth, []))
+    assert "closest approach of two vehicles" in apart and "(no collision)" in apart
+
+
+def test_campaign_rows_and_summary_count_close_approaches() -> None:
+    report = {
+        "complete": False, "end_reason": "time limit", "sim_time_s": 600.0, "targets": [],
+        "distance_flown_m": {"1": 1.0}, "waypoints_sent": {"1": 1},
+    }  # fmt: skip
+    rows = [
+        row_of(Task(s, seed), report, {"min_vehicle_separation_m": d}, [])
+        for s, seed, d in [("paper", 1, 4.5), ("paper", 2, 60.0), ("paper", 3, 250.0)]
+    ]
+    assert [r["min_separation_m"] for r in rows] == ["4.50", "60.00", "250.00"]
+    table = separation_table(rows, ("paper",))
+    assert "| paper | 3 | 4.5 | 60.0 | 1 | 2 |" in table
+
+
+def test_a_conflict_is_two_tracks_closing_nearer_than_the_limit() -> None:
+    probe = ConflictProbe()
+    for t in (0.0, 1.0):  # head on, 3 km apart, 84 m/s closing: CPA 0 m in 35 s
+        probe.report(1, t, SPEED_MPS * t, 0.0)
+        probe.report(2, t, 3000.0 - SPEED_MPS * t, 20.0)
+    assert probe.conflicts() == []  # beyond the horizon
+    for t in (10.0, 11.0):
+        probe.report(1, t, SPEED_MPS * t, 0.0)
+        probe.report(2, t, 3000.0 - SPEED_MPS * t, 20.0)
+    assert probe.conflicts() == [(1, 2)]
+    assert not probe.clear(1)
+    # The detour is ahead and to the right of each: east for the northbound one.
+    track = probe.track(1)
+    assert track is not None
+    north_m, east_m = track.detour()
+    assert north_m > track.north_m and east_m > track.east_m + CONFLICT_M
+
+
+def test_both_vehicles_of_a_conflict_get_a_detour_at_the_head_of_their_plans() -> None:
+    area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+    strategy = make_strategy(
+        SearchConfig(area=area, vehicle_ids=(1, 2), seed=1), np.random.default_rng(1)
+    )
+    t = 0.0
+    for t in np.arange(0.0, 12.0, 0.2):  # both in the area, head on along east = 2000
+        strategy.observe_reading(1, t, 500.0 + SPEED_MPS * t, 2000.0, 0.0)
+        strategy.observe_reading(2, t, 3500.0 - SPEED_MPS * t, 2000.0, 0.0)
+    plans = {v: strategy.next_waypoints(v, t, 2) for v in (1, 2)}
+    assert [plans[v][0].why for v in (1, 2)] == ["detour", "detour"]
+    assert plans[1][0].east_m > 2000.0 > plans[2][0].east_m  # both turned right
+    assert strategy.replan_needed() >= {1, 2}
+
+
+def test_migration_points_differ_and_are_dropped_on_entering_the_area() -> None:
+    area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+    ids = (1, 2, 3, 4)
+    strategy = make_strategy(
+        SearchConfig(area=area, vehicle_ids=ids, seed=1), np.random.default_rng(1)
+    )
+    starts = {v: (-300.0, -300.0 + 150.0 * (v - 1)) for v in ids}
+    for v, (n, e) in starts.items():
+        strategy.observe_reading(v, 0.0, n, e, 0.0)
+    heads = {v: strategy.next_waypoints(v, 0.0, 2)[0] for v in ids}
+    assert all(w.why == "migrate" for w in heads.values())
+    points = [(w.north_m, w.east_m) for w in heads.values()]
+    assert min(math.dist(p, q) for p in points for q in points if p != q) > 200.0
+    # Vehicle 4 crosses the area's edge long before its migration point: it is dropped.
+    strategy.replan_needed()
+    strategy.observe_reading(4, 5.0, 10.0, 150.0, 0.0)
+    assert 4 in strategy.replan_needed()
+    assert all(w.why != "migrate" for w in strategy.next_waypoints(4, 5.0, 3))
+
+
+def test_altitude_layers_are_apart_and_within_tens_of_metres_of_the_mission_altitude(dm) -> None:
+    offsets = [layer_offset_m(v, 4) for v in (1, 2, 3, 4)]
+    assert sorted(offsets) == pytest.approx([-45.0, -15.0, 15.0, 45.0])
+    assert min(abs(a - b) for a in offsets for b in offsets if a != b) == LAYER_SPACING_M
+    assert layer_offset_m(5, 8) == layer_offset_m(1, 8)
+    assert [layer_offset_m(v, 2) for v in (1, 2)] == [-15.0, 15.0]
+    # The altitude loop takes the highest layer from trim within the perturbations an
+    # avoidance turn already asks of the model (about 23 deg of bank).
+    fleet = Fleet(
+        dm, World(), [StartPose(0.0, 0.0, ALT_M)], VehicleConfig(), np.random.default_rng(0)
+    )
+    fleet.set_route(0, [Waypoint(8000.0, 0.0, altitude_m=ALT_M + max(offsets))])
+    worst = np.zeros(9)
+    for _ in range(round(60.0 / dm.control_dt_s)):
+        fleet.step()
+        np.maximum(worst, np.abs(fleet.state.x[0]), out=worst)
+    assert -fleet.state.position_ned_m[0, 2] == pytest.approx(ALT_M + max(offsets), abs=1.0)
+    assert math.degrees(worst[S.THETA]) < 12.0 and math.degrees(worst[S.PHI]) < 25.0
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("seed", [3, 8])
+def test_lockstep_runs_keep_vehicles_apart_and_clear_of_obstacles(strategy: str, seed: int) -> None:
+    """Over seeds and every strategy (the paper's set-up with a random target, the
+    first 300 s: migration, search and pinpointing), no two vehicles collide and
+    none touches an obstacle."""
+    mission = load_mission(ROOT / "missions" / "paper-random.yaml")
+    mission = replace(
+        mission, search=replace(mission.search, strategy=strategy, time_limit_s=300.0)
+    )
+    truth = fly_lockstep(mission, seed=seed).truth
+    assert truth["min_vehicle_separation_m"] > 2 * COLLISION_SEPARATION_M
+    assert min(truth["min_obstacle_clearance_m"].values()) > 0.0
