@@ -328,6 +328,7 @@ class SwarmSearch:
             if track is self._active:
                 self._active = None
                 self._assign(now_s, f"t{track.target_id} pinpointed")
+            self._note_exhaustion(now_s)
         elif track is self._active and track.good_for_passes():
             self._drop_stale_passes(track)
 
@@ -385,7 +386,17 @@ class SwarmSearch:
         head = self._plans[vehicle_id].popleft()
         if head.why == MIGRATE:
             self._enter(vehicle_id, now_s)
+        elif head.why == SEARCH:
+            self._note_exhaustion(now_s)
         return head
+
+    def _note_exhaustion(self, now_s: float) -> None:
+        # Reported once, when the area becomes searched: as the pattern runs dry, as the
+        # last search point is flown, or as the pinpointing that held the plans ends
+        # (whichever comes first; the search may be done before any plan is asked for).
+        if not self._exhaustion_reported and self._area_searched():
+            self._exhaustion_reported = True
+            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
 
     def _enter(self, vehicle_id: int, now_s: float) -> None:
         if vehicle_id in self._entered:
@@ -451,9 +462,7 @@ class SwarmSearch:
             return [Waypoint(point[0], point[1], acceptance_m, SEARCH)]
         if not self._area_searched():
             return []
-        if not self._exhaustion_reported:
-            self._exhaustion_reported = True
-            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
+        self._note_exhaustion(now_s)
         if self._active is None:
             return []
         # Nothing left to search: everyone joins the pinpointing.

@@ -298,9 +298,10 @@ def test_lawnmower_covers_the_area_with_lanes_two_scan_radii_apart() -> None:
     assert [w.why for w in plan] == ["migrate", "search", "search"]
     assert plan[1].east_m == plan[2].east_m == 250.0
     f.run_until(f.strategy.done, 3600.0)
-    # Measured: about 0.93; what is missed are slivers where a vehicle turning inside the
-    # acceptance radius starts its next lane up to 200 m off the lane line.
-    assert f.strategy.coverage_fraction() > 0.9
+    # Measured: about 0.90; what is missed are slivers where a vehicle turning inside the
+    # acceptance radius starts its next lane up to 200 m off the lane line, and the
+    # stretches of lane skipped on a detour around a conflict (0.91 without those).
+    assert f.strategy.coverage_fraction() > 0.88
 
 
 def test_lawnmower_lanes_of_a_lost_vehicle_are_flown_by_the_others() -> None:

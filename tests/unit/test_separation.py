@@ -203,7 +203,7 @@ def test_altitude_layers_are_apart_and_within_tens_of_metres_of_the_mission_alti
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
-@pytest.mark.parametrize("seed", [3, 8])
+@pytest.mark.parametrize("seed", [3, 8, 13])
 def test_lockstep_runs_keep_vehicles_apart_and_clear_of_obstacles(strategy: str, seed: int) -> None:
     """Over seeds and every strategy (the paper's set-up with a random target, the
     first 300 s: migration, search and pinpointing), no two vehicles collide and
