@@ -7,7 +7,7 @@ area: {north_m: [0, 4000], east_m: [0, 4000]}
 swarm:
   size: 4
   entry: {north_m: -300, east_m: -300}    # bottom-left corner, outside the area
-  spacing_m: 150
+  spacing_m: 400
 search:
   strategy: paper
   bits_per_axis: 4

@@ -7,7 +7,7 @@ area: {north_m: [0, 4000], east_m: [0, 4000]}
 swarm:
   size: 4
   entry: {north_m: -300, east_m: -300}
-  spacing_m: 150
+  spacing_m: 400
 search:
   strategy: paper
   time_limit_s: 3600
