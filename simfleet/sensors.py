@@ -160,18 +160,11 @@ def _proximity_one(
     centre_east_m: NDArray[np.float64],
     radius_m: NDArray[np.float64],
     range_m: float,
-    skip: int,
 ) -> tuple[float, float]:
-    """(port, starboard) range of one vehicle, metres; inf when nothing is within range.
-
-    Circle `skip` is ignored (the vehicle itself, when the circles include the
-    fleet's vehicles; -1 for none).
-    """
+    """(port, starboard) range of one vehicle, metres; inf when nothing is within range."""
     port = math.inf
     starboard = math.inf
     for j in range(radius_m.shape[0]):
-        if j == skip:
-            continue
         d_north = centre_north_m[j] - north_m
         d_east = centre_east_m[j] - east_m
         # Obstacles are sparse, and no point of a circle is nearer than d - r.
@@ -219,7 +212,6 @@ def _proximity_rows(
             centre_east_m,
             radius_m,
             range_m[i],
-            -1,
         )
     return port, starboard
 

@@ -410,24 +410,23 @@ def _fly_rows(
     """
     n_obstacles = obstacle_radius_m.shape[0]
     n_vehicles = x.shape[0]
-    # What the proximity sensors see: the obstacles, then every vehicle (each skips
-    # itself), the vehicles moving at their velocity from the step's start, the
-    # same for all of them whatever order they are flown in below.
-    n_circles = n_obstacles + n_vehicles
-    radius = np.empty(n_circles)
-    radius[:n_obstacles] = obstacle_radius_m
-    radius[n_obstacles:] = VEHICLE_RADIUS_M
-    centre_n = np.empty((periods, n_circles))
-    centre_e = np.empty((periods, n_circles))
+    obstacle_n = np.empty((periods, n_obstacles))
+    obstacle_e = np.empty((periods, n_obstacles))
     for k in range(periods):
         t = time_s + k * control_dt_s
         for j in range(n_obstacles):
-            centre_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
-            centre_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
-        for j in range(n_vehicles):
-            lead_s = k * control_dt_s
-            centre_n[k, n_obstacles + j] = position_ned_m[j, 0] + velocity_ned_mps[j, 0] * lead_s
-            centre_e[k, n_obstacles + j] = position_ned_m[j, 1] + velocity_ned_mps[j, 1] * lead_s
+            obstacle_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
+            obstacle_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
+    # The sensors also see the other vehicles, moving at their velocity from the
+    # step's start: the same for all whatever order they are flown in below, so
+    # taken before any of them moves.
+    start_n = position_ned_m[:, 0].copy()
+    start_e = position_ned_m[:, 1].copy()
+    start_vn = velocity_ned_mps[:, 0].copy()
+    start_ve = velocity_ned_mps[:, 1].copy()
+    speed = np.sqrt(start_vn * start_vn + start_ve * start_ve)
+    step_s = periods * control_dt_s
+    neighbours = np.empty(n_vehicles, np.int64)
     error = np.empty(4)
     rate = np.empty(4)
     x_next = np.empty(9)
@@ -435,23 +434,46 @@ def _fly_rows(
     any_alert = False
     for i in range(x.shape[0]):
         alert = False
+        # The circles vehicle i may see in this step: the obstacles, and the vehicles
+        # that can come within range of it by the step's end (a fleet of a thousand
+        # then costs a pass over the pairs per step, not per controller period).
+        count = 0
+        for j in range(n_vehicles):
+            reach = proximity_range_m[i] + VEHICLE_RADIUS_M + (speed[i] + speed[j]) * step_s
+            d_north, d_east = start_n[j] - start_n[i], start_e[j] - start_e[i]
+            if j != i and d_north * d_north + d_east * d_east <= reach * reach:
+                neighbours[count] = j
+                count += 1
+        n_circles = n_obstacles + count
+        radius = np.empty(n_circles)
+        centre_n = np.empty((periods, n_circles))
+        centre_e = np.empty((periods, n_circles))
+        radius[:n_obstacles] = obstacle_radius_m
+        radius[n_obstacles:] = VEHICLE_RADIUS_M
+        centre_n[:, :n_obstacles] = obstacle_n
+        centre_e[:, :n_obstacles] = obstacle_e
+        for k in range(periods):
+            lead_s = k * control_dt_s
+            for c in range(count):
+                j = neighbours[c]
+                centre_n[k, n_obstacles + c] = start_n[j] + start_vn[j] * lead_s
+                centre_e[k, n_obstacles + c] = start_e[j] + start_ve[j] * lead_s
         for k in range(periods):
             north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
             v_north, v_east = velocity_ned_mps[i, 0], velocity_ned_mps[i, 1]
             speed_mps = math.sqrt(v_north * v_north + v_east * v_east)
-            me = n_obstacles + i
             near = False
             # The sensor's own first test, here: with nothing in reach (most
             # periods) the call with its arrays is skipped.
             for j in range(n_circles):
                 d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
                 reach = proximity_range_m[i] + radius[j]
-                near |= j != me and d_north * d_north + d_east * d_east <= reach * reach
+                near |= d_north * d_north + d_east * d_east <= reach * reach
             previous_port, previous_starboard = port_range_m[i], starboard_range_m[i]
             port_range_m[i], starboard_range_m[i] = math.inf, math.inf
             if near:
                 port_range_m[i], starboard_range_m[i] = proximity_kernel(
-                    north, east, psi, centre_n[k], centre_e[k], radius, proximity_range_m[i], me
+                    north, east, psi, centre_n[k], centre_e[k], radius, proximity_range_m[i]
                 )
             port, starboard = port_range_m[i], starboard_range_m[i]
             alert = min(port, starboard) < math.inf
