@@ -100,7 +100,7 @@ def test_truth_and_score_report_the_closest_approach_of_two_vehicles() -> None:
     truth = host.truth()
     spacing_m = mission.swarm.spacing_m
     # They start abreast at the swarm's spacing, each heading for the area's centre.
-    assert spacing_m - 20.0 < truth["min_vehicle_separation_m"] <= spacing_m
+    assert 0.9 * spacing_m < truth["min_vehicle_separation_m"] <= spacing_m
     a, b = truth["min_vehicle_separation_pair"]
     assert b == a + 1
     assert 0.0 <= truth["min_vehicle_separation_time_s"] <= 5.0
