@@ -410,13 +410,16 @@ def _fly_rows(
     """
     n_obstacles = obstacle_radius_m.shape[0]
     n_vehicles = x.shape[0]
-    obstacle_n = np.empty((periods, n_obstacles))
-    obstacle_e = np.empty((periods, n_obstacles))
+    # Circles in view: the obstacles first, then (per vehicle, below) its neighbours.
+    radius = np.full(n_obstacles + n_vehicles, VEHICLE_RADIUS_M)
+    radius[:n_obstacles] = obstacle_radius_m
+    centre_n = np.empty((periods, n_obstacles + n_vehicles))
+    centre_e = np.empty((periods, n_obstacles + n_vehicles))
     for k in range(periods):
         t = time_s + k * control_dt_s
         for j in range(n_obstacles):
-            obstacle_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
-            obstacle_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
+            centre_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
+            centre_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
     # The sensors also see the other vehicles, moving at their velocity from the
     # step's start: the same for all whatever order they are flown in below, so
     # taken before any of them moves.
@@ -445,13 +448,6 @@ def _fly_rows(
                 neighbours[count] = j
                 count += 1
         n_circles = n_obstacles + count
-        radius = np.empty(n_circles)
-        centre_n = np.empty((periods, n_circles))
-        centre_e = np.empty((periods, n_circles))
-        radius[:n_obstacles] = obstacle_radius_m
-        radius[n_obstacles:] = VEHICLE_RADIUS_M
-        centre_n[:, :n_obstacles] = obstacle_n
-        centre_e[:, :n_obstacles] = obstacle_e
         for k in range(periods):
             lead_s = k * control_dt_s
             for c in range(count):
@@ -473,7 +469,13 @@ def _fly_rows(
             port_range_m[i], starboard_range_m[i] = math.inf, math.inf
             if near:
                 port_range_m[i], starboard_range_m[i] = proximity_kernel(
-                    north, east, psi, centre_n[k], centre_e[k], radius, proximity_range_m[i]
+                    north,
+                    east,
+                    psi,
+                    centre_n[k, :n_circles],
+                    centre_e[k, :n_circles],
+                    radius[:n_circles],
+                    proximity_range_m[i],
                 )
             port, starboard = port_range_m[i], starboard_range_m[i]
             alert = min(port, starboard) < math.inf
