@@ -430,6 +430,17 @@ def _fly_rows(
     speed = np.sqrt(start_vn * start_vn + start_ve * start_ve)
     step_s = periods * control_dt_s
     neighbours = np.empty(n_vehicles, np.int64)
+    # Vehicles in order of position along the axis they spread most on, so each
+    # looks only at those near it along that axis.
+    along = start_n if _sweep_axis(start_n, start_e) == 0 else start_e
+    order = np.argsort(along)
+    rank = np.empty(n_vehicles, np.int64)
+    for slot in range(n_vehicles):
+        rank[order[slot]] = slot
+    window_m = 0.0
+    for j in range(n_vehicles):
+        window_m = max(window_m, proximity_range_m[j])
+    window_m += VEHICLE_RADIUS_M + 2.0 * (speed.max() if n_vehicles else 0.0) * step_s
     error = np.empty(4)
     rate = np.empty(4)
     x_next = np.empty(9)
@@ -441,12 +452,16 @@ def _fly_rows(
         # that can come within range of it by the step's end (a fleet of a thousand
         # then costs a pass over the pairs per step, not per controller period).
         count = 0
-        for j in range(n_vehicles):
-            reach = proximity_range_m[i] + VEHICLE_RADIUS_M + (speed[i] + speed[j]) * step_s
-            d_north, d_east = start_n[j] - start_n[i], start_e[j] - start_e[i]
-            if j != i and d_north * d_north + d_east * d_east <= reach * reach:
-                neighbours[count] = j
-                count += 1
+        for direction in (-1, 1):
+            slot = rank[i] + direction
+            while 0 <= slot < n_vehicles and abs(along[order[slot]] - along[i]) <= window_m:
+                j = order[slot]
+                slot += direction
+                reach = proximity_range_m[i] + VEHICLE_RADIUS_M + (speed[i] + speed[j]) * step_s
+                d_north, d_east = start_n[j] - start_n[i], start_e[j] - start_e[i]
+                if d_north * d_north + d_east * d_east <= reach * reach:
+                    neighbours[count] = j
+                    count += 1
         n_circles = n_obstacles + count
         for k in range(periods):
             lead_s = k * control_dt_s
@@ -660,30 +675,63 @@ def fly(
 
 
 @kernel
+def _sweep_axis(north_m: NDArray[np.float64], east_m: NDArray[np.float64]) -> int:
+    """0 (north) or 1 (east): the axis the positions spread most on, to sweep pairs along."""
+    if not north_m.shape[0]:
+        return 0
+    return 0 if north_m.max() - north_m.min() >= east_m.max() - east_m.min() else 1
+
+
+@kernel
 def _closest_pair(
-    before_m: NDArray[np.float64], after_m: NDArray[np.float64]
+    before_m: NDArray[np.float64], after_m: NDArray[np.float64], bound_m: float
 ) -> tuple[float, int, int, float]:
-    """Closest 3-D approach of any two vehicles over one step: (distance_m, i, j, fraction).
+    """Closest 3-D approach of two vehicles over one step, if under `bound_m`:
+    (distance_m, i, j, fraction).
 
     Each vehicle is taken to move in a straight line from `before_m` to
     `after_m` (rows of NED positions) over the step, so an encounter faster
     than the step is not missed; `fraction` (0..1) says when in the step the
-    minimum falls. (inf, -1, -1, 0) for fewer than two vehicles.
+    minimum falls. (inf, -1, -1, 0) when no pair comes nearer than `bound_m`.
+    Pairs are swept in order of position along the axis the fleet spreads most
+    on: only those closer along it than the bound plus what two vehicles can move
+    in the step are looked at, so a large fleet costs about one pass once the
+    bound is small.
     """
-    best, best_i, best_j, best_f = math.inf, -1, -1, 0.0
     n = before_m.shape[0]
+    travel = 0.0
     for i in range(n):
-        for j in range(i + 1, n):
-            r0 = before_m[i] - before_m[j]
-            dr = (after_m[i] - after_m[j]) - r0
-            dr_sq = dr[0] * dr[0] + dr[1] * dr[1] + dr[2] * dr[2]
+        d0 = after_m[i, 0] - before_m[i, 0]
+        d1 = after_m[i, 1] - before_m[i, 1]
+        d2 = after_m[i, 2] - before_m[i, 2]
+        travel = max(travel, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+    axis = _sweep_axis(before_m[:, 0], before_m[:, 1])
+    order = np.argsort(before_m[:, axis])
+    best, best_i, best_j, best_f = bound_m, -1, -1, 0.0
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            if before_m[j, axis] - before_m[i, axis] > best + 2.0 * travel:
+                break
+            r0, r1, r2 = (
+                before_m[i, 0] - before_m[j, 0],
+                before_m[i, 1] - before_m[j, 1],
+                before_m[i, 2] - before_m[j, 2],
+            )
+            v0 = after_m[i, 0] - after_m[j, 0] - r0
+            v1 = after_m[i, 1] - after_m[j, 1] - r1
+            v2 = after_m[i, 2] - after_m[j, 2] - r2
+            v_sq = v0 * v0 + v1 * v1 + v2 * v2
             f = 0.0
-            if dr_sq > 0.0:
-                f = min(1.0, max(0.0, -(r0[0] * dr[0] + r0[1] * dr[1] + r0[2] * dr[2]) / dr_sq))
-            d = r0 + f * dr
-            distance = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            if v_sq > 0.0:
+                f = min(1.0, max(0.0, -(r0 * v0 + r1 * v1 + r2 * v2) / v_sq))
+            d0, d1, d2 = r0 + f * v0, r1 + f * v1, r2 + f * v2
+            distance = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             if distance < best:
-                best, best_i, best_j, best_f = distance, i, j, f
+                best, best_i, best_j, best_f = distance, min(i, j), max(i, j), f
+    if best_i < 0:
+        return math.inf, -1, -1, 0.0
     return best, best_i, best_j, best_f
 
 
@@ -1054,8 +1102,10 @@ class Fleet:
 
     def _track_separation(self, before_m: NDArray[np.float64], step_s: float) -> None:
         """Fold the step just flown (`step_s` seconds, from `before_m`) into the separation."""
-        distance, i, j, fraction = _closest_pair(before_m, self._state.position_ned_m)
-        if distance < self._separation.distance_m:
+        distance, i, j, fraction = _closest_pair(
+            before_m, self._state.position_ned_m, self._separation.distance_m
+        )
+        if i >= 0:
             when_s = self._state.time_s - (1.0 - fraction) * step_s
             self._separation = Separation(distance, (i, j), when_s)
 
