@@ -56,7 +56,7 @@ from simfleet.model import (
     _propagate_rows,
     ned_velocity_mps,
 )
-from simfleet.sensors import ProximityReading, proximity_kernel, scan_fitness
+from simfleet.sensors import VEHICLE_RADIUS_M, ProximityReading, proximity_kernel, scan_fitness
 from simfleet.world import World
 
 # Compiled code freezes module-level ints, not class attributes.
@@ -219,7 +219,7 @@ def trimmed_state(
         integral=np.zeros((n, 4)),
         heading_command_rad=np.array(psi_rad, dtype=np.float64),
         heading_offset_rad=np.zeros(n),
-        proximity=ProximityReading.clear(n),
+        proximity=ProximityReading.unread(n),
         avoidance_hold_m=np.zeros(n),
     )
 
@@ -239,15 +239,12 @@ def control_update(
     inputs, same outputs. :func:`fly` is ``dm.control_substeps`` of these,
     each followed by :func:`advance`, in one compiled call.
     """
-    obstacles = world.obstacles
     out, any_alert = _run_rows(
         dm, config, world, state, steering, state.x, state.position_ned_m,
         state.velocity_ned_mps, substeps=1, integrate=False,
     )  # fmt: skip
     controls, integral, heading, offset, hold, port, starboard = out
-    reading = (
-        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
-    )
+    reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s,
         x=state.x,
@@ -406,17 +403,44 @@ def _fly_rows(
 
     Every array argument up to `starboard_range_m` is updated in place. The
     obstacles' centres are taken at each controller update's time, as
-    :meth:`simfleet.world.Obstacles.centres_at` gives them. Returns whether a
-    sensor alerts at the last update.
+    :meth:`simfleet.world.Obstacles.centres_at` gives them; the other
+    vehicles, which the sensors see too, where their position and velocity at
+    the step's start put them (at most one step, 0.2 s, of extrapolation).
+    Returns whether a sensor alerts at the last update.
     """
     n_obstacles = obstacle_radius_m.shape[0]
-    centre_n = np.empty((periods, n_obstacles))
-    centre_e = np.empty((periods, n_obstacles))
+    n_vehicles = x.shape[0]
+    # Circles in view: the obstacles first, then (per vehicle, below) its neighbours.
+    radius = np.full(n_obstacles + n_vehicles, VEHICLE_RADIUS_M)
+    radius[:n_obstacles] = obstacle_radius_m
+    centre_n = np.empty((periods, n_obstacles + n_vehicles))
+    centre_e = np.empty((periods, n_obstacles + n_vehicles))
     for k in range(periods):
         t = time_s + k * control_dt_s
         for j in range(n_obstacles):
             centre_n[k, j] = obstacle_north_m[j] + obstacle_velocity_north_mps[j] * t
             centre_e[k, j] = obstacle_east_m[j] + obstacle_velocity_east_mps[j] * t
+    # The sensors also see the other vehicles, moving at their velocity from the
+    # step's start: the same for all whatever order they are flown in below, so
+    # taken before any of them moves.
+    start_n = position_ned_m[:, 0].copy()
+    start_e = position_ned_m[:, 1].copy()
+    start_vn = velocity_ned_mps[:, 0].copy()
+    start_ve = velocity_ned_mps[:, 1].copy()
+    speed = np.sqrt(start_vn * start_vn + start_ve * start_ve)
+    step_s = periods * control_dt_s
+    neighbours = np.empty(n_vehicles, np.int64)
+    # Vehicles in order of position along the axis they spread most on, so each
+    # looks only at those near it along that axis.
+    along = start_n if _sweep_axis(start_n, start_e) == 0 else start_e
+    order = np.argsort(along)
+    rank = np.empty(n_vehicles, np.int64)
+    for slot in range(n_vehicles):
+        rank[order[slot]] = slot
+    window_m = 0.0
+    for j in range(n_vehicles):
+        window_m = max(window_m, proximity_range_m[j])
+    window_m += VEHICLE_RADIUS_M + 2.0 * (speed.max() if n_vehicles else 0.0) * step_s
     error = np.empty(4)
     rate = np.empty(4)
     x_next = np.empty(9)
@@ -424,27 +448,48 @@ def _fly_rows(
     any_alert = False
     for i in range(x.shape[0]):
         alert = False
+        # The circles vehicle i may see in this step: the obstacles, and the vehicles
+        # that can come within range of it by the step's end (a fleet of a thousand
+        # then costs a pass over the pairs per step, not per controller period).
+        count = 0
+        for direction in (-1, 1):
+            slot = rank[i] + direction
+            while 0 <= slot < n_vehicles and abs(along[order[slot]] - along[i]) <= window_m:
+                j = order[slot]
+                slot += direction
+                reach = proximity_range_m[i] + VEHICLE_RADIUS_M + (speed[i] + speed[j]) * step_s
+                d_north, d_east = start_n[j] - start_n[i], start_e[j] - start_e[i]
+                if d_north * d_north + d_east * d_east <= reach * reach:
+                    neighbours[count] = j
+                    count += 1
+        n_circles = n_obstacles + count
+        for k in range(periods):
+            lead_s = k * control_dt_s
+            for c in range(count):
+                j = neighbours[c]
+                centre_n[k, n_obstacles + c] = start_n[j] + start_vn[j] * lead_s
+                centre_e[k, n_obstacles + c] = start_e[j] + start_ve[j] * lead_s
         for k in range(periods):
             north, east, psi = position_ned_m[i, 0], position_ned_m[i, 1], x[i, _PSI]
             v_north, v_east = velocity_ned_mps[i, 0], velocity_ned_mps[i, 1]
             speed_mps = math.sqrt(v_north * v_north + v_east * v_east)
             near = False
-            if n_obstacles:
-                # The sensor's own first test, here: with none in reach (most
-                # periods) the call with its arrays is skipped.
-                for j in range(n_obstacles):
-                    d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
-                    reach = proximity_range_m[i] + obstacle_radius_m[j]
-                    near |= d_north * d_north + d_east * d_east <= reach * reach
-                port_range_m[i], starboard_range_m[i] = math.inf, math.inf
+            # The sensor's own first test, here: with nothing in reach (most
+            # periods) the call with its arrays is skipped.
+            for j in range(n_circles):
+                d_north, d_east = centre_n[k, j] - north, centre_e[k, j] - east
+                reach = proximity_range_m[i] + radius[j]
+                near |= d_north * d_north + d_east * d_east <= reach * reach
+            previous_port, previous_starboard = port_range_m[i], starboard_range_m[i]
+            port_range_m[i], starboard_range_m[i] = math.inf, math.inf
             if near:
                 port_range_m[i], starboard_range_m[i] = proximity_kernel(
                     north,
                     east,
                     psi,
-                    centre_n[k],
-                    centre_e[k],
-                    obstacle_radius_m,
+                    centre_n[k, :n_circles],
+                    centre_e[k, :n_circles],
+                    radius[:n_circles],
                     proximity_range_m[i],
                 )
             port, starboard = port_range_m[i], starboard_range_m[i]
@@ -453,7 +498,14 @@ def _fly_rows(
             side, hold = 0.0, 0.0
             if avoidance_enabled[i]:
                 side, hold = avoidance_kernel(
-                    was, avoidance_hold_m[i], port, starboard, speed_mps * control_dt_s
+                    was,
+                    avoidance_hold_m[i],
+                    port,
+                    starboard,
+                    previous_port,
+                    previous_starboard,
+                    control_dt_s,
+                    speed_mps * control_dt_s,
                 )
             avoidance_hold_m[i] = hold
             offset = side * AVOIDANCE_OFFSET_RAD
@@ -603,7 +655,6 @@ def fly(
     ``dm.controller_dt_s``. `gust_mps`, shape (n, 3), is added to the body
     velocity at the end of the step. Pure: same inputs, same outputs.
     """
-    obstacles = world.obstacles
     x = state.x.copy()
     position = state.position_ned_m.copy()
     velocity = state.velocity_ned_mps.copy()
@@ -614,9 +665,7 @@ def fly(
     if gust_mps is not None:
         x[:, S.U : S.W + 1] += gust_mps
     controls, integral, heading, offset, hold, port, starboard = out
-    reading = (
-        ProximityReading(port, starboard, any_alert) if obstacles.radius_m.size else state.proximity
-    )
+    reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s + dm.control_dt_s,
         x=x,
@@ -629,6 +678,87 @@ def fly(
         proximity=reading,
         avoidance_hold_m=hold,
     )
+
+
+@kernel
+def _sweep_axis(north_m: NDArray[np.float64], east_m: NDArray[np.float64]) -> int:
+    """0 (north) or 1 (east): the axis the positions spread most on, to sweep pairs along."""
+    if not north_m.shape[0]:
+        return 0
+    return 0 if north_m.max() - north_m.min() >= east_m.max() - east_m.min() else 1
+
+
+@kernel
+def _closest_pair(
+    before_m: NDArray[np.float64], after_m: NDArray[np.float64], bound_m: float
+) -> tuple[float, int, int, float]:
+    """Closest 3-D approach of two vehicles over one step, if under `bound_m`:
+    (distance_m, i, j, fraction).
+
+    Each vehicle is taken to move in a straight line from `before_m` to
+    `after_m` (rows of NED positions) over the step, so an encounter faster
+    than the step is not missed; `fraction` (0..1) says when in the step the
+    minimum falls. (inf, -1, -1, 0) when no pair comes nearer than `bound_m`.
+    Pairs are swept in order of position along the axis the fleet spreads most
+    on: only those closer along it than the bound plus what two vehicles can move
+    in the step are looked at, so a large fleet costs about one pass once the
+    bound is small.
+    """
+    n = before_m.shape[0]
+    travel = 0.0
+    for i in range(n):
+        d0 = after_m[i, 0] - before_m[i, 0]
+        d1 = after_m[i, 1] - before_m[i, 1]
+        d2 = after_m[i, 2] - before_m[i, 2]
+        travel = max(travel, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+    axis = _sweep_axis(before_m[:, 0], before_m[:, 1])
+    order = np.argsort(before_m[:, axis])
+    best, best_i, best_j, best_f = bound_m, -1, -1, 0.0
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            if before_m[j, axis] - before_m[i, axis] > best + 2.0 * travel:
+                break
+            r0, r1, r2 = (
+                before_m[i, 0] - before_m[j, 0],
+                before_m[i, 1] - before_m[j, 1],
+                before_m[i, 2] - before_m[j, 2],
+            )
+            v0 = after_m[i, 0] - after_m[j, 0] - r0
+            v1 = after_m[i, 1] - after_m[j, 1] - r1
+            v2 = after_m[i, 2] - after_m[j, 2] - r2
+            v_sq = v0 * v0 + v1 * v1 + v2 * v2
+            f = 0.0
+            if v_sq > 0.0:
+                f = min(1.0, max(0.0, -(r0 * v0 + r1 * v1 + r2 * v2) / v_sq))
+            d0, d1, d2 = r0 + f * v0, r1 + f * v1, r2 + f * v2
+            distance = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if distance < best:
+                best, best_i, best_j, best_f = distance, min(i, j), max(i, j), f
+    if best_i < 0:
+        return math.inf, -1, -1, 0.0
+    return best, best_i, best_j, best_f
+
+
+@dataclass(frozen=True)
+class Separation:
+    """The closest two vehicles have come (3-D), and when.
+
+    Attributes
+    ----------
+    distance_m : float
+        Smallest distance between two vehicles' centres so far, metres (inf
+        for fewer than two vehicles).
+    pair : tuple of int
+        The two vehicles (0-based, lower first); (-1, -1) if none.
+    time_s : float
+        Simulation time it happened, seconds.
+    """
+
+    distance_m: float = math.inf
+    pair: tuple[int, int] = (-1, -1)
+    time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -851,6 +981,8 @@ class Fleet:
         self._target_altitude_m = cruise.copy()
         self._acceptance_m = np.array([c.acceptance_radius_m for c in self._configs])
         self._orbiting = np.ones(n, dtype=bool)
+        self._separation = Separation()
+        self._track_separation(self._state.position_ned_m, 0.0)
 
     @property
     def size(self) -> int:
@@ -964,8 +1096,24 @@ class Fleet:
             if self._gust_mps > 0.0
             else None
         )
-        self._state = fly(self._dm, self._packed, self._world, self._state, steering, gust)
+        before = self._state
+        self._state = fly(self._dm, self._packed, self._world, before, steering, gust)
+        self._track_separation(before.position_ned_m, self._dm.control_dt_s)
         return events
+
+    @property
+    def separation(self) -> Separation:
+        """The closest approach of two vehicles since the start (checked every step)."""
+        return self._separation
+
+    def _track_separation(self, before_m: NDArray[np.float64], step_s: float) -> None:
+        """Fold the step just flown (`step_s` seconds, from `before_m`) into the separation."""
+        distance, i, j, fraction = _closest_pair(
+            before_m, self._state.position_ned_m, self._separation.distance_m
+        )
+        if i >= 0:
+            when_s = self._state.time_s - (1.0 - fraction) * step_s
+            self._separation = Separation(distance, (i, j), when_s)
 
     def snapshot(self) -> FleetSnapshot:
         """All vehicles' telemetry as arrays (computes the primary sensor's fitness)."""

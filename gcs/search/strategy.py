@@ -25,6 +25,7 @@ import numpy as np
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
+from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
 from gcs.search.pattern import SearchPattern
@@ -47,10 +48,14 @@ MIGRATE = "migrate"
 LOST = "lost"
 # Why of a point sent to ground no reading has seen once the pattern has nothing left.
 SWEEP = "sweep"
+#: What a detour point around a predicted conflict is for (:mod:`gcs.search.conflicts`).
+DETOUR = "detour"
 
 # Zero readings this recent seed a new target's constraints: about 100 s of a
 # four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
 _RECENT_READINGS = 2000
+# Angle between neighbouring vehicles' approaches to the area in migration, rad.
+_MIGRATION_FAN_RAD = math.radians(10.0)
 
 
 class SearchStrategy(Protocol):
@@ -157,6 +162,8 @@ class SwarmSearch:
         self._events: list[SearchEvent] = []
         self._exhaustion_reported = False
         self._handover = HandoverDelay(config.role_handover_s)
+        self._probe = ConflictProbe()
+        self._probed_s = -math.inf
 
     # --- inputs -------------------------------------------------------------------
 
@@ -184,6 +191,10 @@ class SwarmSearch:
                     track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
                     self._refit(track, now_s)
         self._recent.append((north_m, east_m, fitness))
+        self._probe.report(vehicle_id, now_s, north_m, east_m)
+        if now_s - self._probed_s >= 1.0:
+            self._probed_s = now_s
+            self._resolve_conflicts()
 
     def waypoint_reached(self, vehicle_id: int, waypoint: Waypoint, now_s: float) -> None:
         """Consume a waypoint the vehicle reports reached, and any planned before it.
@@ -237,6 +248,7 @@ class SwarmSearch:
     def _hand_over_silent(self, now_s: float) -> None:
         for vehicle_id in self._handover.due(now_s):
             self._alive.discard(vehicle_id)
+            self._probe.forget(vehicle_id)
             self._set_role(vehicle_id, LOST, now_s, "vehicle lost")
             self._replan.discard(vehicle_id)
             self._assign(now_s, f"vehicle {vehicle_id} lost")
@@ -364,6 +376,7 @@ class SwarmSearch:
             if track is self._active:
                 self._active = None
                 self._assign(now_s, f"t{track.target_id} pinpointed")
+            self._note_exhaustion(now_s)
         elif track is self._active and track.good_for_passes():
             self._drop_stale_passes(track)
 
@@ -421,12 +434,31 @@ class SwarmSearch:
         head = self._plans[vehicle_id].popleft()
         if head.why == MIGRATE:
             self._enter(vehicle_id, now_s)
+        elif head.why == SEARCH:
+            self._note_exhaustion(now_s)
         return head
 
+    def _note_exhaustion(self, now_s: float) -> None:
+        # Reported once, when the area becomes searched: as the pattern runs dry, as the
+        # last search point is flown, or as the pinpointing that held the plans ends
+        # (whichever comes first; the search may be done before any plan is asked for).
+        if not self._exhaustion_reported and self._area_searched():
+            self._exhaustion_reported = True
+            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
+
     def _enter(self, vehicle_id: int, now_s: float) -> None:
-        if vehicle_id not in self._entered:
-            self._entered.add(vehicle_id)
-            self._events.append(EnteredArea(now_s, vehicle_id))
+        if vehicle_id in self._entered:
+            return
+        self._entered.add(vehicle_id)
+        self._events.append(EnteredArea(now_s, vehicle_id))
+        # A migration point not yet reached has done its job once the vehicle is in
+        # the area: flying on to it would only loop back toward the area's edge.
+        plan = self._plans[vehicle_id]
+        if any(w.why == MIGRATE for w in plan):
+            kept = [w for w in plan if w.why != MIGRATE]
+            plan.clear()
+            plan.extend(kept)
+            self._replan.add(vehicle_id)
 
     def _area_searched(self) -> bool:
         # Every cell of the area scanned (or out of reach), the pattern has nothing left
@@ -438,12 +470,27 @@ class SwarmSearch:
             and not any(w.why == SEARCH for v in self._alive for w in self._plans[v])
         )
 
-    def _note_exhaustion(self, now_s: float) -> None:
-        if not self._exhaustion_reported and self._area_searched():
-            self._exhaustion_reported = True
-            self._events.append(AreaExhausted(now_s, self._coverage.fraction()))
-
     # --- plans ------------------------------------------------------------------------
+
+    def _resolve_conflicts(self) -> None:
+        # Both vehicles of a predicted conflict turn right (a detour point at the head of
+        # the plan); one already on its detour is left to fly it, until it is clear.
+        for v in self._alive:
+            plan = self._plans[v]
+            if plan and plan[0].why == DETOUR and self._probe.clear(v):
+                plan.popleft()
+                self._replan.add(v)
+        for pair in self._probe.conflicts():
+            for v in pair:
+                track = self._probe.track(v)
+                if v not in self._alive or track is None:
+                    continue
+                plan = self._plans[v]
+                if plan and plan[0].why == DETOUR:
+                    continue
+                north_m, east_m = track.detour()
+                plan.appendleft(Waypoint(north_m, east_m, self._config.acceptance_radius_m, DETOUR))
+                self._replan.add(v)
 
     def _plan_end(self, vehicle_id: int) -> tuple[float, float]:
         plan = self._plans[vehicle_id]
@@ -459,10 +506,8 @@ class SwarmSearch:
         if self._role[vehicle_id] != SEARCH:
             return self._pinpoint_points(vehicle_id, start)
         if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:
-            # Migration: the nearest point of the area, one acceptance radius inside, so
-            # that reaching it means being in the area.
             self._migration_issued.add(vehicle_id)
-            north_m, east_m = self._config.area.nearest_inside(*start, acceptance_m)
+            north_m, east_m = self._migration_point(vehicle_id, start)
             return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
         point = self._pattern.next_point(vehicle_id, *start)
         if point is not None:
@@ -486,6 +531,41 @@ class SwarmSearch:
         if self._role[vehicle_id] == SEARCH:
             return []
         return self._generate(vehicle_id, now_s)
+
+    def _migration_point(self, vehicle_id: int, start: tuple[float, float]) -> tuple[float, float]:
+        """Where a vehicle enters the area: one acceptance radius inside (so reaching it
+        means being in the area), the fleet's approaches fanned out.
+
+        The nearest point of the area is one point for every vehicle coming from a
+        corner; instead the k-th vehicle (in id order) of n heads
+        ``(k - (n - 1) / 2)`` times :data:`_MIGRATION_FAN_RAD` right of the area's
+        centre, to where that ray enters the area. Vehicles abreast in id order, as a
+        swarm starts, fan out instead of converging.
+        """
+        area = self._config.area
+        inset_m = self._config.acceptance_radius_m
+        ids = sorted(self._config.vehicle_ids)
+        centre_n, centre_e = 0.5 * sum(area.north_m), 0.5 * sum(area.east_m)
+        heading = (
+            math.atan2(centre_e - start[1], centre_n - start[0])
+            + (ids.index(vehicle_id) - 0.5 * (len(ids) - 1)) * _MIGRATION_FAN_RAD
+        )
+        d_n, d_e = math.cos(heading), math.sin(heading)
+        # Where the ray first enters the area shrunk by the inset (slab method), if
+        # it does; else the nearest point of that area.
+        low_n, low_e = area.nearest_inside(-math.inf, -math.inf, inset_m)
+        high_n, high_e = area.nearest_inside(math.inf, math.inf, inset_m)
+        enter, leave = 0.0, math.inf
+        for p, d, lo, hi in ((start[0], d_n, low_n, high_n), (start[1], d_e, low_e, high_e)):
+            if d == 0.0:
+                if not lo <= p <= hi:
+                    return area.nearest_inside(*start, inset_m)
+                continue
+            t1, t2 = (lo - p) / d, (hi - p) / d
+            enter, leave = max(enter, min(t1, t2)), min(leave, max(t1, t2))
+        if enter > leave:
+            return area.nearest_inside(*start, inset_m)
+        return area.nearest_inside(start[0] + enter * d_n, start[1] + enter * d_e, inset_m)
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
         track = self._active

@@ -224,7 +224,8 @@ def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -
 
 def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() -> None:
     targets = [(800.0, 1000.0), (2600.0, 2900.0), (3400.0, 700.0)]
-    f = fleet(targets=targets, fitness_sigma=0.02)
+    # A noise seed under which a target turns up while the team is busy.
+    f = fleet(targets=targets, fitness_sigma=0.02, seed=3)
     f.run_until(f.strategy.done, 3600.0)
     estimates = f.strategy.targets()
     assert len(estimates) == 3
@@ -320,9 +321,10 @@ def test_lawnmower_covers_the_area_with_lanes_two_scan_radii_apart() -> None:
     assert [w.why for w in plan] == ["migrate", "search", "search"]
     assert plan[1].east_m == plan[2].east_m == 250.0
     f.run_until(f.strategy.done, 3600.0)
-    # Measured: about 0.93; what is missed are slivers where a vehicle turning inside the
-    # acceptance radius starts its next lane up to 200 m off the lane line.
-    assert f.strategy.coverage_fraction() > 0.9
+    # Measured: about 0.90; what is missed are slivers where a vehicle turning inside the
+    # acceptance radius starts its next lane up to 200 m off the lane line, and the
+    # stretches of lane skipped on a detour around a conflict (0.91 without those).
+    assert f.strategy.coverage_fraction() > 0.88
 
 
 def test_lawnmower_lanes_of_a_lost_vehicle_are_flown_by_the_others() -> None:
