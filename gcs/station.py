@@ -255,7 +255,7 @@ class GroundStation(Node):
         ordered before it).
         """
         for client in self.clients.values():
-            if client._events:
+            if client.has_events:
                 break
         else:
             return

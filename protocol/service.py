@@ -71,6 +71,11 @@ class Microservice:
         out, self._outbox = self._outbox, []
         return out
 
+    @property
+    def has_events(self) -> bool:
+        """Whether ``take_events`` would return anything (cheap: no list is built)."""
+        return bool(self._events)
+
     def take_events(self) -> list[Any]:
         """Drain the typed events the service raised, oldest first."""
         out, self._events = self._events, []

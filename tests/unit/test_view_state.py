@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 
 from gcs.launcher import fly_lockstep
+from gcs.layers import layer_offset_m
 from gcs.run_log import event_record
 from gcs.web.live import LiveView
 from gcs.web.server import ViewServer
@@ -111,7 +112,9 @@ def test_api_state_units_agree_with_the_mission(served: Any) -> None:
         lat_deg, lon_deg = mission.origin.to_geodetic(vehicle["north_m"], vehicle["east_m"])
         assert vehicle["lat_deg"] == pytest.approx(lat_deg, abs=1e-6)
         assert vehicle["lon_deg"] == pytest.approx(lon_deg, abs=1e-6)
-        assert vehicle["alt_m"] == pytest.approx(mission.altitude_m, abs=20.0)
+        # Each vehicle flies its own altitude layer about the mission altitude.
+        layer_m = mission.altitude_m + layer_offset_m(vehicle["system_id"], mission.swarm.size)
+        assert vehicle["alt_m"] == pytest.approx(layer_m, abs=20.0)
         assert vehicle["speed_mps"] == pytest.approx(42.08, abs=3.0)  # trim speed
         assert 0.0 <= vehicle["heading_deg"] < 360.0
         assert vehicle["online"] and 0.0 <= vehicle["last_heard_s"] <= 3.0
