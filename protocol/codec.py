@@ -28,6 +28,7 @@ from __future__ import annotations
 import struct
 
 from protocol.dialect_module import MAVLinkMessage, mavlink
+from protocol.signing import SigningSession
 
 _STX_V2 = mavlink.PROTOCOL_MARKER_V2  # 0xFD
 _STX_V1 = mavlink.PROTOCOL_MARKER_V1  # 0xFE
@@ -50,15 +51,31 @@ class Codec:
     (frames decoded), ``bad_count`` (unusable frames or garbage runs).
     """
 
-    __slots__ = ("_decode", "_mav", "_msg", "bad_count", "received_count", "sent_count")
+    __slots__ = (
+        "_decode",
+        "_flags",
+        "_mav",
+        "_msg",
+        "_unix_time_s",
+        "bad_count",
+        "received_count",
+        "sent_count",
+        "signing",
+    )
 
-    def __init__(self, system_id: int, component_id: int) -> None:
+    def __init__(
+        self, system_id: int, component_id: int, signing: SigningSession | None = None
+    ) -> None:
         if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
             raise ValueError(f"system/component id out of 0..255: {system_id}/{component_id}")
         self._mav = mavlink.MAVLink(None, system_id, component_id)
         self._mav.robust_parsing = True
         self._decode = self._mav.decode
         self._msg: MAVLinkMessage | None = None
+        self.signing = signing
+        """Signs every encoded frame when set (``protocol.signing``)."""
+        self._flags = 0 if signing is None else _IFLAG_SIGNED
+        self._unix_time_s: float | None = None
         self.sent_count = 0
         self.received_count = 0
         self.bad_count = 0
@@ -76,8 +93,11 @@ class Codec:
         """Sequence number the next encoded frame will carry (0..255)."""
         return int(self._mav.seq)
 
-    def encode(self, msg: MAVLinkMessage) -> bytes:
+    def encode(self, msg: MAVLinkMessage, unix_time_s: float | None = None) -> bytes:
         """One MAVLink 2 frame for ``msg``, from this system/component; advances seq.
+
+        With ``signing`` set the frame is signed, stamped with the wall clock
+        ``unix_time_s`` (Unix seconds) when that is ahead of the last stamp.
 
         The payload comes from the generated ``msg.pack`` (field order, arrays,
         strings, CRC_EXTRA all as generated); the framing is done by
@@ -88,9 +108,20 @@ class Codec:
         """
         mav = self._mav
         if _crc16 is None:  # no fastcrc: pymavlink's own framing
-            frame = msg.pack(mav)
+            signing = self.signing
+            if signing is None:
+                frame = msg.pack(mav)
+            else:
+                state = mav.signing
+                state.secret_key, state.link_id = signing.key.secret, signing.link_id
+                state.timestamp, state.sign_outgoing = signing.next_stamp(unix_time_s), True
+                try:
+                    frame = msg.pack(mav)
+                finally:  # a key on the decoder would make pymavlink judge what we receive
+                    state.secret_key, state.sign_outgoing = None, False
         else:
             self._msg = msg
+            self._unix_time_s = unix_time_s
             msg._pack = self._frame
             try:
                 frame = msg.pack(mav)
@@ -110,13 +141,17 @@ class Codec:
         payload = payload.rstrip(b"\x00") or payload[:1]
         msg_id = msg._header.msgId
         seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
+        flags = self._flags
         header = _HEADER_V2.pack(
-            _STX_V2, len(payload), 0, 0, seq, sysid, compid, msg_id & 0xFFFF, msg_id >> 16
+            _STX_V2, len(payload), flags, 0, seq, sysid, compid, msg_id & 0xFFFF, msg_id >> 16
         )
         body = header + payload
         crc = _crc16(body[1:] + bytes((crc_extra,)), 0xFFFF)
         frame = body + _CRC.pack(crc)
-        msg._header = _Header(msg_id, 0, 0, len(payload), seq, sysid, compid)
+        if flags:
+            assert self.signing is not None
+            frame = self.signing.sign(frame, self._unix_time_s)
+        msg._header = _Header(msg_id, flags, 0, len(payload), seq, sysid, compid)
         msg._payload = payload
         msg._msgbuf = bytearray(frame)
         msg._crc = crc
