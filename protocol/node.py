@@ -33,18 +33,32 @@ recent address the system was heard from (a companion computer (1, 191) on
 another port than its autopilot (1, 1), two ground stations on system 255);
 anything else is returned with the address ``None``, which means "every
 recently heard peer and every configured output" (``broadcast_addresses``).
+
+Signing (``signing=``, a ``protocol.signing.SigningSession``): a keyed node
+signs every frame it sends, stamped from ``wall_clock()`` (Unix seconds; the
+adapter passes ``time.time``), and obeys only frames whose signature is right
+and new on their stream. An unsigned MAVLink 2 HEARTBEAT or RADIO_STATUS
+still makes its sender a peer (it is sent telemetry, as ArduPilot keeps
+telemetry flowing to an unsigned GCS) but reaches no service; every other
+unsigned, badly signed, replayed or MAVLink 1 frame is dropped. Both are
+counted (``signed``, ``unsigned_heard``, ``unsigned_refused``,
+``bad_signature``, ``replayed``), and ``refused_systems`` holds, per system
+id, what first made the node refuse it (for a one-time message). A node
+without a key does none of this: its per-frame cost is one test.
 """
 
 from __future__ import annotations
 
 import logging
 import struct
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from protocol.codec import Codec
+from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.service import Microservice
+from protocol.signing import SigningSession, Verdict
 
 Address = tuple[str, int]
 """Where a datagram comes from or goes to: (host, port)."""
@@ -58,6 +72,9 @@ MAX_TAILS = 64
 _NEVER = float("-inf")
 #: What encoding a message with a field its type cannot hold raises.
 _ENCODE_ERRORS = (struct.error, OverflowError, TypeError, ValueError)
+#: Unsigned messages a keyed node takes as "a peer is there" (and nothing more).
+_HEARD_UNSIGNED = (mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_radio_status_message)
+_STX_V2 = mavlink.PROTOCOL_MARKER_V2
 
 
 @dataclass
@@ -78,6 +95,16 @@ class NodeCounters:
     """Messages a service queued that could not be encoded (dropped)."""
     datagrams_received: int = 0
     datagrams_sent: int = 0
+    signed: int = 0
+    """Keyed node: frames correctly signed and new on their stream (obeyed)."""
+    unsigned_heard: int = 0
+    """Keyed node: unsigned HEARTBEAT / RADIO_STATUS taken only as a sign of a peer."""
+    unsigned_refused: int = 0
+    """Keyed node: other unsigned frames, MAVLink 1 frames included (dropped)."""
+    bad_signature: int = 0
+    """Keyed node: frames whose signature is not the key's (dropped)."""
+    replayed: int = 0
+    """Keyed node: signed frames not new on their stream (dropped)."""
 
 
 @dataclass
@@ -123,8 +150,15 @@ class Node:
         *,
         peer_timeout_s: float = DEFAULT_PEER_TIMEOUT_S,
         accept_any_target: bool = False,
+        signing: SigningSession | None = None,
+        wall_clock: Callable[[], float] | None = None,
     ) -> None:
-        self.codec = Codec(system_id, component_id)
+        self.codec = Codec(system_id, component_id, signing)
+        self.signing = signing
+        # Without a clock a keyed node's stamps only count up from the session's last.
+        self._wall_clock = wall_clock
+        self.refused_systems: dict[int, Verdict] = {}
+        """Keyed node: per system id, the verdict that first refused one of its frames."""
         self.system_id = system_id
         self.component_id = component_id
         self.services: list[Microservice] = list(services)
@@ -170,14 +204,12 @@ class Node:
                     del tails[next(iter(tails))]
                 tails[addr] = bytes(data[end:])
         counters.bad += codec.bad_count - bad_before
+        if self.signing is not None and msgs:
+            msgs = self._obeyed(msgs, addr, now_s)
         if not msgs:
             return
         if addr is not None:
-            peer = self.peers.get(addr)
-            if peer is None:
-                peer = self.peers[addr] = Peer(addr, now_s)
-            else:
-                peer.last_heard_s = now_s
+            self._hear(addr, now_s)
         my_sys = self.system_id
         comps = self._components
         services = self.services
@@ -188,8 +220,7 @@ class Node:
             key = header.srcSystem << 8 | header.srcComponent
             source = sources.get(key)
             if source is None:
-                source = sources[key] = _Source()
-                self._sources_of_system.setdefault(header.srcSystem, []).append(source)
+                source = self._add_source(key, header.srcSystem)
             elif header.seq == source.seq and msg._crc == source.crc and addr == source.last_from:
                 counters.duplicates += 1
                 continue
@@ -211,6 +242,51 @@ class Node:
             counters.received += 1
             for service in services:
                 service.handle_message(msg, now_s)
+
+    def _obeyed(
+        self, msgs: list[MAVLinkMessage], addr: Address | None, now_s: float
+    ) -> list[MAVLinkMessage]:
+        """The frames a keyed node obeys; hears the unsigned HEARTBEAT / RADIO_STATUS."""
+        signing = self.signing
+        assert signing is not None
+        counters = self.counters
+        obeyed: list[MAVLinkMessage] = []
+        for msg in msgs:
+            frame = msg._msgbuf
+            verdict = signing.verify(frame)
+            if verdict is Verdict.SIGNED:
+                counters.signed += 1
+                obeyed.append(msg)
+                continue
+            header = msg._header
+            if verdict is Verdict.UNSIGNED:
+                if type(msg) in _HEARD_UNSIGNED and frame[0] == _STX_V2:
+                    counters.unsigned_heard += 1
+                    if addr is not None:
+                        self._hear(addr, now_s)
+                        key = header.srcSystem << 8 | header.srcComponent
+                        source = self._sources.get(key) or self._add_source(key, header.srcSystem)
+                        source.addresses[addr] = now_s
+                else:
+                    counters.unsigned_refused += 1
+            elif verdict is Verdict.BAD_SIGNATURE:
+                counters.bad_signature += 1
+            else:
+                counters.replayed += 1
+            self.refused_systems.setdefault(header.srcSystem, verdict)
+        return obeyed
+
+    def _hear(self, addr: Address, now_s: float) -> None:
+        peer = self.peers.get(addr)
+        if peer is None:
+            self.peers[addr] = Peer(addr, now_s)
+        else:
+            peer.last_heard_s = now_s
+
+    def _add_source(self, key: int, system_id: int) -> _Source:
+        source = self._sources[key] = _Source()
+        self._sources_of_system.setdefault(system_id, []).append(source)
+        return source
 
     def handle_timer(self, now_s: float) -> None:
         """Wake every service whose deadline has come."""
@@ -242,6 +318,8 @@ class Node:
         else:
             return out  # nothing queued: the common case after a delivery
         encode = self.codec.encode
+        clock = self._wall_clock
+        unix_time_s = None if clock is None or self.signing is None else clock()
         routed = bool(self._sources)
         frames = 0
         for service in services:
@@ -251,7 +329,7 @@ class Node:
             service._outbox = []
             for msg in queued:
                 try:
-                    frame = encode(msg)
+                    frame = encode(msg, unix_time_s)
                 except _ENCODE_ERRORS as exc:
                     self._drop_unencodable(msg, exc)
                     continue
