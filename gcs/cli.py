@@ -20,6 +20,7 @@ from gcs.web.live import ViewError
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
 from protocol.node import Address
+from protocol.signing import KeyFileError, SigningKey, key_option
 
 T = TypeVar("T")
 
@@ -38,6 +39,7 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError(f"--listen: {exc}") from None
     out = Path(args.out)
     view = _http(args)
+    key = _signing_key(args)
 
     async def main() -> int:
         stop = asyncio.Event()
@@ -52,6 +54,7 @@ def _serve(args: argparse.Namespace) -> int:
             on_listening=lambda a: print(f"gcs: listening on udp {a[0]}:{a[1]}", file=sys.stderr),
             stop=stop,
             view=view,
+            signing_key=key,
         )
         report = write_results(out, result.station, result.wall_time_s)
         print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
@@ -83,16 +86,23 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     view = _http(args)
+    key = _signing_key(args)
     try:
         if args.lockstep:
-            outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr, view=view)
+            outcome = run_lockstep(
+                mission, out, seed=args.seed, status=sys.stderr, view=view, signing_key=key
+            )
         else:
             if args.seed is not None:
                 raise UsageError(
                     "--seed: only with --lockstep (the fleet process uses the mission's)"
                 )
             try:
-                outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr, view=view)
+                outcome = run_udp(
+                    mission, out, speedup=args.speedup, status=sys.stderr, view=view,
+                    signing_key=key,
+                    fleet_key_file=Path(args.signing_key_file) if key is not None else None,
+                )  # fmt: skip
             except NoFleet as exc:
                 print(f"gcs: {exc}", file=sys.stderr)
                 return 1
@@ -212,6 +222,24 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def _signing_key(args: argparse.Namespace) -> SigningKey | None:
+    try:
+        return key_option(
+            args.signing_key_file, lambda text: print(f"gcs: warning: {text}", file=sys.stderr)
+        )
+    except KeyFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _add_signing(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--signing-key-file",
+        metavar="FILE",
+        help=f"MAVLink 2 signing: {what} (the file holds 64 hex digits or a passphrase, "
+        "whose SHA-256 is the key, as MAVProxy's `signing key`)",
+    )
+
+
 def _http(args: argparse.Namespace) -> Address | None:
     """The ``--http HOST:PORT`` of the live view, or None."""
     if args.http is None:
@@ -265,6 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
     )
     _add_http(serve_cmd)
+    _add_signing(serve_cmd, "sign everything, obey only vehicles that sign with this key")
     serve_cmd.set_defaults(run=_serve)
 
     run_cmd = commands.add_parser(
@@ -286,6 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
     _add_http(run_cmd)
+    _add_signing(run_cmd, "key the station and the fleet (the fleet process gets the file)")
     run_cmd.set_defaults(run=_run)
 
     replay_cmd = commands.add_parser(

@@ -32,6 +32,7 @@ from protocol.links.lockstep import LockstepNetwork
 from protocol.links.udp import free_port_block
 from protocol.mission_file import Mission, MissionPlan
 from protocol.node import Address
+from protocol.signing import SIGNING_EPOCH_UNIX_S, SigningKey, SigningSession
 from simfleet.fleet_host import FleetHost
 
 #: Wall seconds to wait for the fleet process to stop after SIGTERM.
@@ -65,6 +66,7 @@ def fly_lockstep(
     status: TextIO | None = None,
     packet_log: PacketLog | None = None,
     view: Address | None = None,
+    signing_key: SigningKey | None = None,
 ) -> LockstepFlight:
     """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
 
@@ -74,19 +76,31 @@ def fly_lockstep(
     logs (``events.jsonl`` in a run folder), ``packet_log`` every datagram it
     sends and receives (``flight.tlog``, stamped with :func:`gcs.tlog.lockstep_stamp`).
     ``view`` serves the live view there while the mission flies; it reads the
-    station between steps and changes nothing.
+    station between steps and changes nothing. With ``signing_key`` every node
+    signs and verifies, its stamps following the network's clock from the
+    signing epoch (no wall clock: the run stays a function of its seed).
     """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
     if seed is not None:
         plan = _with_seed(plan, seed)
     network = LockstepNetwork(host.seed)
+
+    def clock() -> float:
+        return SIGNING_EPOCH_UNIX_S + network.now_s
+
+    def session() -> SigningSession | None:
+        return None if signing_key is None else SigningSession(signing_key)
+
     for vehicle in host.vehicles:
+        if signing_key is not None:
+            vehicle.use_signing(session(), clock)
         network.attach(vehicle, ("vehicle", 14600 + vehicle.system_id), outputs=[_GCS_ADDRESS])
     start = time.monotonic()
     station = GroundStation(
-        plan, on_event=on_event, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2
-    )
+        plan, on_event=on_event, stream_rates_hz=LEAN_STREAMS_HZ, process_period_s=0.2,
+        signing=session(), wall_clock=clock,
+    )  # fmt: skip
     station.packet_log = packet_log
     network.attach(station, _GCS_ADDRESS)
     dt = host.control_dt_s
@@ -114,10 +128,11 @@ def run_lockstep(
     events: bool = True,
     plot: bool = True,
     view: Address | None = None,
+    signing_key: SigningKey | None = None,
 ) -> RunOutcome:
     """Fly the mission in lockstep and write its run folder (``events.jsonl`` and
     ``paths.png`` unless told not to; ``report.json``, ``truth.json`` and
-    ``flight.tlog`` always)."""
+    ``flight.tlog`` always); ``signing_key`` as :func:`fly_lockstep`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     copy_mission(out_dir, mission)
     with open_tlog(out_dir, lockstep_stamp) as tlog:
@@ -125,10 +140,13 @@ def run_lockstep(
             with EventLog(out_dir / "events.jsonl") as log:
                 flight = fly_lockstep(
                     mission, seed=seed, on_event=log.write, status=status, packet_log=tlog,
-                    view=view,
+                    view=view, signing_key=signing_key,
                 )  # fmt: skip
         else:
-            flight = fly_lockstep(mission, seed=seed, status=status, packet_log=tlog, view=view)
+            flight = fly_lockstep(
+                mission, seed=seed, status=status, packet_log=tlog, view=view,
+                signing_key=signing_key,
+            )  # fmt: skip
     return _finish(flight.station, flight.truth, out_dir, flight.wall_time_s, plot=plot)
 
 
@@ -139,8 +157,16 @@ def run_udp(
     speedup: float,
     status: TextIO | None = sys.stderr,
     view: Address | None = None,
+    signing_key: SigningKey | None = None,
+    fleet_key_file: Path | None = None,
+    wait_s: float = 60.0,
 ) -> RunOutcome:
-    """Start ``simfleet up`` as a child process and run the GCS against it over UDP."""
+    """Start ``simfleet up`` as a child process and run the GCS against it over UDP.
+
+    The station signs with ``signing_key``; the fleet is given ``fleet_key_file``
+    (the file's name, never the key, goes on its command line). ``wait_s`` as
+    :func:`gcs.serve.serve`.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     truth_path = out_dir / "truth.json"
     truth_path.unlink(missing_ok=True)
@@ -163,6 +189,7 @@ def run_udp(
                     "--speedup", f"{speedup:g}",
                     "--truth-out", str(truth_path),
                     "--quiet",
+                    *(["--signing-key-file", str(fleet_key_file)] if fleet_key_file else []),
                 ],
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
             )  # fmt: skip
@@ -177,6 +204,8 @@ def run_udp(
                 stop=stop,
                 fleet_exit_status=lambda: None if fleet is None else fleet.poll(),
                 view=view,
+                signing_key=signing_key,
+                wait_s=wait_s,
             )
         finally:
             if fleet is not None:

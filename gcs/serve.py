@@ -30,6 +30,7 @@ from gcs.web.live import serving
 from protocol.links.udp import UdpEndpoint
 from protocol.mission_file import MissionPlan
 from protocol.node import Address
+from protocol.signing import SigningKey, SigningSession
 
 #: Wall seconds between two status lines.
 STATUS_PERIOD_S = 2.0
@@ -66,6 +67,7 @@ async def serve(
     stop: asyncio.Event | None = None,
     fleet_exit_status: Callable[[], int | None] | None = None,
     view: Address | None = None,
+    signing_key: SigningKey | None = None,
 ) -> ServeResult:
     """Run the search over UDP until the mission ends; writes ``events.jsonl`` and
     ``flight.tlog``.
@@ -92,6 +94,9 @@ async def serve(
         (``Popen.poll``), else None. Its exit ends the run at once.
     view : (host, port), optional
         Serve the live view there (:func:`gcs.web.live.serving`); None: no view.
+    signing_key : SigningKey, optional
+        Sign everything and obey only what is signed with it; a vehicle whose
+        messages are refused is not heard (:class:`NoFleet` names it).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     copy_mission(out_dir, plan)
@@ -101,7 +106,8 @@ async def serve(
         open_tlog(out_dir, wall_stamp) as tlog,
         contextlib.ExitStack() as views,
     ):
-        station = GroundStation(plan, on_event=log.write)
+        signing = None if signing_key is None else SigningSession(signing_key)
+        station = GroundStation(plan, on_event=log.write, signing=signing, wall_clock=time.time)
         station.packet_log = tlog
         live = views.enter_context(serving(station, view))
         start = time.monotonic()
@@ -119,13 +125,15 @@ async def serve(
                     if not station.fleet.vehicles:
                         raise FleetDied(
                             f"the fleet process exited with status {exit_status} "
-                            "before any vehicle was heard"
+                            f"before any vehicle was heard{_refusals(station)}"
                         )
                     station.stop(FLEET_EXITED)
                     break
                 if not station.fleet.vehicles and now - start > wait_s:
                     host, port = endpoint.local_address
-                    raise NoFleet(f"no vehicle heard on {host}:{port} within {wait_s:g} s")
+                    raise NoFleet(
+                        f"no vehicle heard on {host}:{port} within {wait_s:g} s{_refusals(station)}"
+                    )
                 last_heard_s = station.fleet.last_heard_s()
                 if (
                     last_heard_s is not None
@@ -144,3 +152,11 @@ async def serve(
         if status is not None:
             print(station.status_line(), file=status, flush=True)
     return ServeResult(station, time.monotonic() - start)
+
+
+def _refusals(station: GroundStation) -> str:
+    """``: unsigned messages from system 1 refused (...)`` when signing kept vehicles out."""
+    notices = station.refusal_notices()
+    if not notices:
+        return ""
+    return f": {', '.join(notices)} (is the fleet keyed with the same --signing-key-file?)"

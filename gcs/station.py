@@ -43,7 +43,8 @@ from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
-from protocol.node import Address, Node
+from protocol.node import Address, Node, signing_counts, signing_text
+from protocol.signing import SigningSession
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -109,6 +110,16 @@ class MissionEnded:
 
 
 @dataclass(frozen=True)
+class SigningRefused:
+    """A keyed station refused a system's messages (said once per system)."""
+
+    system_id: int
+    reason: str
+    """What first refused it: ``unsigned``, ``bad signature`` or ``replayed``."""
+    message: str
+
+
+@dataclass(frozen=True)
 class _ClientEvent:
     """An event of the mission client of vehicle ``system_id``, queued in arrival order."""
 
@@ -144,6 +155,8 @@ class GroundStation(Node):
         lookahead: int = 2,
         process_period_s: float = 0.05,
         stream_rates_hz: Mapping[int, float] | None = None,
+        signing: SigningSession | None = None,
+        wall_clock: Callable[[], float] | None = None,
     ) -> None:
         self.plan = plan
         self.fleet = FleetView(plan.origin)
@@ -157,6 +170,8 @@ class GroundStation(Node):
                 self.fleet,
                 self.commands,
             ],
+            signing=signing,
+            wall_clock=wall_clock,
         )
         self.expected_ids = tuple(range(1, plan.swarm.size + 1))
         self.config = SearchConfig.from_mission(plan.area, plan.search, self.expected_ids)
@@ -176,6 +191,9 @@ class GroundStation(Node):
         #: one period, and an item number means the plan the vehicle held when it sent it.
         self._inbox: list[Any] = []
         self.packet_log: PacketLog | None = None
+        #: Keyed station: one line per system whose messages it refused, in order.
+        self.signing_notices: list[str] = []
+        self._notices_shown = 0
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -234,6 +252,8 @@ class GroundStation(Node):
                 if sid not in self.fleet.vehicles:
                     self._log(t, VehicleLost(sid, now_s))
                     self.strategy.vehicle_lost(sid, t)
+        if len(self.refused_systems) > len(self.signing_notices):
+            self._tell_refusals()
         t = self.sim_time_s
         self._watch_progress(t)
         for sid in self.fleet.online():
@@ -245,6 +265,22 @@ class GroundStation(Node):
         for decision in self.strategy.take_events():
             self._log(decision.now_s, decision)
         self._check_end(t)
+
+    def refusal_notices(self) -> list[str]:
+        """``unsigned messages from system 2 refused``: one line per system refused so far."""
+        return [
+            f"{verdict.value} messages from system {sid} refused"
+            for sid, verdict in self.refused_systems.items()
+        ]
+
+    def _tell_refusals(self) -> None:
+        """Say once per system that its messages are refused (it is not heard, not lost)."""
+        told = len(self.signing_notices)
+        for (sid, verdict), message in list(
+            zip(self.refused_systems.items(), self.refusal_notices(), strict=True)
+        )[told:]:
+            self.signing_notices.append(message)
+            self._log(self.sim_time_s, SigningRefused(sid, verdict.value, message))
 
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
@@ -371,15 +407,22 @@ class GroundStation(Node):
         return [(w.north_m, w.east_m) for w in self.dispatcher.sent_points(sid)]
 
     def status_line(self) -> str:
-        """One line for the live display: mode, roles, targets, coverage, sim time."""
+        """One line for the live display: mode, roles, targets, coverage, sim time.
+
+        A keyed station adds its signing counts, and each refusal notice in the
+        first line after it arose only.
+        """
         roles = roles_text(self.strategy.roles())
         targets = self.targets()
         pinned = sum(1 for t in targets if t.pinpointed_s is not None)
+        notices = self.signing_notices[self._notices_shown :]
+        self._notices_shown = len(self.signing_notices)
         return (
             f"t={self.sim_time_s:7.1f}s mode={self.strategy.mode():9s} "
             f"vehicles={len(self.fleet.online())}/{len(self.expected_ids)} roles[{roles}] "
             f"targets={len(targets)} pinpointed={pinned} "
-            f"coverage={100 * self.strategy.coverage_fraction():5.1f}%"
+            f"coverage={100 * self.strategy.coverage_fraction():5.1f}%{signing_text([self])}"
+            + "".join(f"; {notice}" for notice in notices)
         )
 
     def report(self, wall_time_s: float) -> dict[str, Any]:
@@ -412,7 +455,15 @@ class GroundStation(Node):
             },
             "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
+            "signing": self._signing_report(),
         }
+
+    def _signing_report(self) -> dict[str, Any] | None:
+        counts = signing_counts([self])
+        if counts is None:
+            return None
+        refused = {str(sid): verdict.value for sid, verdict in self.refused_systems.items()}
+        return {**counts, "refused_systems": refused}
 
 
 #: Up to this many vehicles the status line lists each one's role; past it, it counts them.

@@ -72,13 +72,19 @@ class Codec:
         self._mav.robust_parsing = True
         self._decode = self._mav.decode
         self._msg: MAVLinkMessage | None = None
-        self.signing = signing
-        """Signs every encoded frame when set (``protocol.signing``)."""
-        self._flags = 0 if signing is None else _IFLAG_SIGNED
+        self.signing: SigningSession | None = None
+        """Signs every encoded frame when set (``protocol.signing``; see ``use_signing``)."""
+        self._flags = 0
+        self.use_signing(signing)
         self._unix_time_s: float | None = None
         self.sent_count = 0
         self.received_count = 0
         self.bad_count = 0
+
+    def use_signing(self, signing: SigningSession | None) -> None:
+        """Sign every frame from now on with ``signing`` (None: stop signing)."""
+        self.signing = signing
+        self._flags = 0 if signing is None else _IFLAG_SIGNED
 
     @property
     def system_id(self) -> int:

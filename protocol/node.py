@@ -153,10 +153,10 @@ class Node:
         signing: SigningSession | None = None,
         wall_clock: Callable[[], float] | None = None,
     ) -> None:
-        self.codec = Codec(system_id, component_id, signing)
-        self.signing = signing
-        # Without a clock a keyed node's stamps only count up from the session's last.
-        self._wall_clock = wall_clock
+        self.codec = Codec(system_id, component_id)
+        self.signing: SigningSession | None = None
+        self._wall_clock: Callable[[], float] | None = None
+        self.use_signing(signing, wall_clock)
         self.refused_systems: dict[int, Verdict] = {}
         """Keyed node: per system id, the verdict that first refused one of its frames."""
         self.system_id = system_id
@@ -181,6 +181,18 @@ class Node:
     # -- configuration -------------------------------------------------------
     def add_service(self, service: Microservice) -> None:
         self.services.append(service)
+
+    def use_signing(
+        self, signing: SigningSession | None, wall_clock: Callable[[], float] | None = None
+    ) -> None:
+        """Sign and verify with ``signing`` from now on (None: neither).
+
+        ``wall_clock()`` gives the Unix time the stamps follow; without it a
+        keyed node's stamps only count up from the session's last.
+        """
+        self.signing = signing
+        self._wall_clock = wall_clock
+        self.codec.use_signing(signing)
 
     # -- inputs ----------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -412,3 +424,27 @@ class Node:
                 if t >= horizon and a not in found:
                     found.append(a)
         return found
+
+
+SIGNING_COUNTERS = ("signed", "unsigned_heard", "unsigned_refused", "bad_signature", "replayed")
+"""The ``NodeCounters`` fields about signing, in the order reports list them."""
+
+
+def signing_counts(nodes: Iterable[Node]) -> dict[str, int] | None:
+    """The signing counters summed over the keyed ``nodes`` (None if none is keyed)."""
+    keyed = [node.counters for node in nodes if node.signing is not None]
+    if not keyed:
+        return None
+    return {name: sum(getattr(c, name) for c in keyed) for name in SIGNING_COUNTERS}
+
+
+def signing_text(nodes: Iterable[Node]) -> str:
+    """`` signed=N unsigned-heard=H refused: unsigned=U bad-signature=B replayed=R``, or ""."""
+    counts = signing_counts(nodes)
+    if counts is None:
+        return ""
+    return (
+        f" signed={counts['signed']} unsigned-heard={counts['unsigned_heard']} refused: "
+        f"unsigned={counts['unsigned_refused']} bad-signature={counts['bad_signature']} "
+        f"replayed={counts['replayed']}"
+    )

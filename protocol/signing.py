@@ -37,6 +37,7 @@ import enum
 import hashlib
 import os
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -122,6 +123,22 @@ def read_key_file(path: str | os.PathLike[str]) -> LoadedKey:
     if mode & (stat.S_IRGRP | stat.S_IROTH):
         warnings = (f"{p}: the signing key file is readable by other users (chmod 600 it)",)
     return LoadedKey(key, warnings)
+
+
+def key_option(path: str | None, warn: Callable[[str], None]) -> SigningKey | None:
+    """The key of a ``--signing-key-file`` option (None without one); warnings go to ``warn``.
+
+    Raises ``KeyFileError`` as ``read_key_file``, its message starting with the option.
+    """
+    if path is None:
+        return None
+    try:
+        loaded = read_key_file(path)
+    except KeyFileError as exc:
+        raise KeyFileError(f"--signing-key-file {exc}") from None
+    for warning in loaded.warnings:
+        warn(warning)
+    return loaded.key
 
 
 def stamp_of_unix_time(unix_time_s: float) -> int:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import Mission, MissionFileError, load_mission
+from protocol.signing import KeyFileError, key_option
 from simfleet.fleet_host import FleetHost
 from simfleet.flight import Flight, fly_routes
 from simfleet.guidance import Waypoint
@@ -200,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="host only these ids of the swarm (1..N), e.g. 4 or 1,2,3 (a fleet over processes)",
     )
     up.add_argument("--truth-out", metavar="FILE", help="write truth.json here on exit")
+    up.add_argument(
+        "--signing-key-file",
+        metavar="FILE",
+        help="sign everything and obey only messages signed with this key (64 hex digits "
+        "or a passphrase, whose SHA-256 is the key)",
+    )
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
     up.set_defaults(run=_up)
     return parser
@@ -239,6 +246,10 @@ def _up(args: argparse.Namespace) -> int:
     highest_id = max(ids) if ids else args.n or mission.swarm.size
     if not 0 < args.base_port <= 65535 - highest_id:
         raise UsageError(f"--base-port: out of range: {args.base_port}")
+    try:
+        key = key_option(args.signing_key_file, _warn)
+    except KeyFileError as exc:
+        raise UsageError(str(exc)) from None
     host = FleetHost(mission, args.n, args.seed, ids)
     options = UpOptions(
         speedup=args.speedup,
@@ -247,6 +258,7 @@ def _up(args: argparse.Namespace) -> int:
         outputs=tuple(outputs),
         truth_out=Path(args.truth_out) if args.truth_out else None,
         quiet=args.quiet,
+        signing_key=key,
     )
     try:
         status = run_up(host, options)
@@ -261,6 +273,10 @@ def _up(args: argparse.Namespace) -> int:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
+
+
+def _warn(text: str) -> None:
+    print(f"simfleet: warning: {text}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.links.udp import EndpointGroup
-from protocol.node import Address
+from protocol.node import Address, signing_text
+from protocol.signing import SigningKey, SigningSession
 from simfleet.fleet_host import FleetHost
 
 #: Seconds of wall time between two status lines.
@@ -73,6 +74,8 @@ class UpOptions:
     truth_out: Path | None
     quiet: bool = False
     status_period_s: float = STATUS_PERIOD_S
+    signing_key: SigningKey | None = None
+    """Every vehicle signs with it and obeys only what is signed with it."""
 
 
 async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) -> None:
@@ -80,6 +83,9 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
     clock = SimClock(host, options.speedup, time.monotonic)
     group = EndpointGroup(clock=clock, time_scale=options.speedup)
     try:
+        if options.signing_key is not None:
+            for vehicle in host.vehicles:
+                vehicle.use_signing(SigningSession(options.signing_key), time.time)
         for vehicle in host.vehicles:
             # Peers heartbeat at 1 Hz of *their* clock, the wall clock: a peer stays
             # known for 10 wall seconds of silence, whatever the speedup.
@@ -98,7 +104,11 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
                 host_, port = ep.local_address
                 print(f"vehicle {ep.node.system_id}: udp {host_}:{port}", flush=True)
             outs = ", ".join(f"{h}:{p}" for h, p in options.outputs) or "none"
-            print(f"sending to {outs}; speedup {options.speedup:g}; Ctrl-C stops", flush=True)
+            signed = "; signing" if options.signing_key is not None else ""
+            print(
+                f"sending to {outs}; speedup {options.speedup:g}{signed}; Ctrl-C stops",
+                flush=True,
+            )
         await _run(host, clock, group, options, stop)
     finally:
         await group.close()
@@ -211,7 +221,8 @@ def _status(
     note = "  (cannot keep up: slowed down)" if behind else ""
     return (
         f"t={host.time_s:8.1f}s speedup {achieved:6.1f}x of {requested:g}x "
-        f"peers={peers} in={msgs_in} out={msgs_out} bad={bad}{note}"
+        f"peers={peers} in={msgs_in} out={msgs_out} bad={bad}"
+        f"{signing_text([ep.node for ep in endpoints])}{note}"
     )
 
 
