@@ -42,6 +42,7 @@ from gcs.run_log import event_record
 from gcs.search.config import STRATEGIES
 from gcs.tlog import TLOG_NAME, TlogWriter, lockstep_stamp
 from protocol.mission_file import Mission
+from protocol.signing import SigningKey
 
 #: The columns of ``campaign.csv``; lists (one entry per true target, in the
 #: truth's order) are joined with ``;``, a missing value is empty.
@@ -125,7 +126,9 @@ def parse_strategies(text: str) -> tuple[str, ...]:
 # -- one run ------------------------------------------------------------------------
 
 
-def run_one(mission: Mission, task: Task, keep: bool = False) -> RunResult:
+def run_one(
+    mission: Mission, task: Task, keep: bool = False, signing_key: SigningKey | None = None
+) -> RunResult:
     """Fly one seeded mission with one strategy in lockstep; the worker's entry point."""
     from gcs.launcher import fly_lockstep, score_report  # hosts the fleet (simfleet)
 
@@ -137,7 +140,10 @@ def run_one(mission: Mission, task: Task, keep: bool = False) -> RunResult:
         buffer.write(json.dumps(event_record(t_s, event), allow_nan=False) + "\n")
 
     tlog = TlogWriter(io.BytesIO(), lockstep_stamp) if keep else None
-    flight = fly_lockstep(mission, seed=task.seed, on_event=log if keep else None, packet_log=tlog)
+    flight = fly_lockstep(
+        mission, seed=task.seed, on_event=log if keep else None, packet_log=tlog,
+        signing_key=signing_key,
+    )  # fmt: skip
     report = flight.station.report(flight.wall_time_s)
     scores = score_report(report, flight.truth, flight.station.plan)
     row = row_of(task, report, flight.truth, scores)
@@ -231,13 +237,19 @@ def sort_rows(rows: Iterable[dict[str, str]], strategies: Sequence[str]) -> list
 Submit = Callable[[Task], Any]
 
 
-def _run_inline(mission: Mission, tasks: Sequence[Task], keep: bool) -> Iterator[RunResult]:
+def _run_inline(
+    mission: Mission, tasks: Sequence[Task], keep: bool, signing_key: SigningKey | None
+) -> Iterator[RunResult]:
     for task in tasks:
-        yield run_one(mission, task, keep)
+        yield run_one(mission, task, keep, signing_key)
 
 
 def _run_pool(
-    mission: Mission, tasks: Sequence[Task], keep: bool, workers: int
+    mission: Mission,
+    tasks: Sequence[Task],
+    keep: bool,
+    workers: int,
+    signing_key: SigningKey | None,
 ) -> Iterator[RunResult]:
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending: set[Future[RunResult]] = set()
@@ -246,7 +258,7 @@ def _run_pool(
             # Keep a few tasks queued per worker (not all: a kill loses only those in flight).
             while queue or pending:
                 while queue and len(pending) < 2 * workers:
-                    pending.add(pool.submit(run_one, mission, queue.pop(0), keep))
+                    pending.add(pool.submit(run_one, mission, queue.pop(0), keep, signing_key))
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     yield future.result()
@@ -378,9 +390,11 @@ def run_campaign(
     scheduler: str | None = None,
     run_folders: bool = False,
     progress: TextIO | None = sys.stderr,
+    signing_key: SigningKey | None = None,
 ) -> CampaignOutcome:
     """Run every (strategy, seed) of ``spec`` not yet in ``out_dir/campaign.csv``, then
-    write ``summary.md`` and ``campaign.png``."""
+    write ``summary.md`` and ``campaign.png``. With ``signing_key`` every run signs and
+    verifies (local workers only: the key is not sent to a cluster)."""
     from gcs.campaign_stats import write_summary  # matplotlib: only when it is needed
 
     csv_path = out_dir / CSV_NAME
@@ -393,11 +407,13 @@ def run_campaign(
     bar = Progress(total=len(wanted), done=len(done & wanted), stream=progress)
     bar.show(force=True)
     if scheduler is not None:
+        if signing_key is not None:
+            raise CampaignError("--signing-key-file: not with --scheduler (the key stays here)")
         results = _run_dask(mission, todo, run_folders, scheduler)
     elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
-        results = _run_inline(mission, todo, run_folders)
+        results = _run_inline(mission, todo, run_folders, signing_key)
     else:
-        results = _run_pool(mission, todo, run_folders, workers or os.cpu_count() or 1)
+        results = _run_pool(mission, todo, run_folders, workers or os.cpu_count() or 1, signing_key)
     start = time.monotonic()
     ran = 0
     with csv_path.open("a", encoding="utf-8") as table:

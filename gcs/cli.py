@@ -174,6 +174,9 @@ def _campaign(args: argparse.Namespace) -> int:
         raise UsageError("--workers and --scheduler: choose one (the cluster has its own workers)")
     if args.runs is not None and args.runs < 1:
         raise UsageError(f"--runs: must be >= 1, got {args.runs}")
+    if args.signing_key_file is not None and args.scheduler is not None:
+        raise UsageError("--signing-key-file: not with --scheduler (the key is not sent out)")
+    key = _signing_key(args)
     try:
         strategies = parse_strategies(args.strategies) if args.strategies else None
     except ValueError as exc:
@@ -208,7 +211,7 @@ def _campaign(args: argparse.Namespace) -> int:
             prepare(out, Path(args.file), mission, spec)
         outcome = run_campaign(
             mission, spec, out, workers=args.workers, scheduler=args.scheduler,
-            run_folders=args.run_folders, progress=sys.stderr,
+            run_folders=args.run_folders, progress=sys.stderr, signing_key=key,
         )  # fmt: skip
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
@@ -370,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-folders", action="store_true",
         help="also write DIR/runs/<strategy>-<seed>/ (report, truth, events.jsonl; no plot)",
     )  # fmt: skip
+    _add_signing(camp, "every run signs and verifies (measures the cost of signing)")
     camp.set_defaults(run=_campaign)
     return parser
 
