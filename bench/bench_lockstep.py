@@ -14,6 +14,8 @@ for the same simulated time:
   waypoints the GCS sent them in the whole-system run, in order);
 - the whole system again with the station logging every datagram (``flight.tlog``, to
   memory here: what ``gcs run --lockstep`` and a campaign's run folders add);
+- the whole system again with MAVLink 2 signing on every node (``--signing-key-file``:
+  every frame signed and verified, SHA-256 each way);
 - the MAVLink codec alone: every datagram the whole-system run put on the
   link (recorded by a tap on the network during an extra run), decoded by a
   ``Codec`` and each of its messages encoded again. With the vehicles' physics
@@ -42,6 +44,7 @@ from gcs.tlog import TlogWriter, lockstep_stamp
 from protocol.codec import Codec
 from protocol.links.lockstep import LockstepNetwork
 from protocol.mission_file import Mission, load_mission
+from protocol.signing import key_from_text
 from simfleet.fleet_host import FleetHost
 from simfleet.guidance import Waypoint
 from simfleet.scenario import area_centre, make_fleet, start_pose
@@ -83,6 +86,7 @@ def main() -> None:
     datagrams = _datagrams_of(mission, args.seed)  # also the warm-up: numba cache, imports
 
     best: dict[str, tuple[float, float]] = {}
+    key = key_from_text("bench")
 
     def keep(name: str, sim_s: float, wall_s: float, cpu_s: float) -> None:
         w, c = best.get(name, (0.0, 0.0))
@@ -100,6 +104,9 @@ def main() -> None:
 
         _, wall, cpu = _timed(with_tlog)
         keep("whole system writing flight.tlog", sim_s, wall, cpu)
+
+        signed, wall, cpu = _timed(lambda: fly_lockstep(mission, seed=args.seed, signing_key=key))
+        keep("whole system, every frame signed and verified", signed.station.sim_time_s, wall, cpu)
 
         host = FleetHost(mission, seed=args.seed)
         for vehicle in host.vehicles:
