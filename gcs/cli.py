@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 from gcs.run_folder import write_results
 from gcs.search import SearchConfig
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
+from gcs.station import SIGNING_MISMATCH
 from gcs.web.live import ViewError
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
@@ -122,6 +123,10 @@ def _run(args: argparse.Namespace) -> int:
 def _end_status(report: dict[str, Any]) -> int:
     """0 for a run that ended as the mission says; 1, with a line why, when the fleet was lost."""
     reason = report["end_reason"]
+    if reason == SIGNING_MISMATCH:
+        print(f"gcs: the run ended early ({reason}): {'; '.join(report['signing_notices'])}",
+              file=sys.stderr)  # fmt: skip
+        return 1
     if reason in (FLEET_SILENT, FLEET_EXITED):
         print(f"gcs: the run ended early ({reason}); the run folder holds what was known",
               file=sys.stderr)  # fmt: skip

@@ -44,8 +44,9 @@ from protocol.mission_client import MissionClient, Operation, TransferDone
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
 from protocol.node import Address, Node, signing_counts, signing_text
-from protocol.signing import SigningSession
+from protocol.signing import IFLAG_SIGNED, SigningSession
 
+_STX_V2 = mavlink.PROTOCOL_MARKER_V2
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
@@ -54,6 +55,9 @@ EventSink = Callable[[float, Any], None]
 #: Node-clock seconds after the first vehicle is heard by which the whole swarm
 #: should have spoken; who has not is handed to the strategy as lost.
 ROLL_CALL_S = 10.0
+#: Why a run ends when signing keeps station and fleet apart: a keyed station that heard
+#: only refused vehicles, or an unkeyed one whose vehicles all sign, for ROLL_CALL_S.
+SIGNING_MISMATCH = "signing mismatch"
 
 #: Vehicle-clock seconds between two checks of a vehicle's progress to its waypoint.
 WATCH_PERIOD_S = 1.0
@@ -194,11 +198,23 @@ class GroundStation(Node):
         #: Keyed station: one line per system whose messages it refused, in order.
         self.signing_notices: list[str] = []
         self._notices_shown = 0
+        #: Unkeyed station: systems heard sending signed frames (which they alone can check).
+        self.signed_systems: dict[int, None] = {}
+        self._told_signed = 0
+        self._mismatch_since_s: float | None = None
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
         if self.packet_log is not None:
             self.packet_log.received(data, now_s)
+        if (
+            self.signing is None
+            and len(data) > 6
+            and data[0] == _STX_V2
+            and data[2] & IFLAG_SIGNED
+            and data[5] not in self.signed_systems
+        ):
+            self.signed_systems[data[5]] = None
         super().receive_datagram(data, addr, now_s)
         self._collect()
 
@@ -252,8 +268,10 @@ class GroundStation(Node):
                 if sid not in self.fleet.vehicles:
                     self._log(t, VehicleLost(sid, now_s))
                     self.strategy.vehicle_lost(sid, t)
-        if len(self.refused_systems) > len(self.signing_notices):
-            self._tell_refusals()
+        if self.refused_systems or self.signed_systems:
+            self._check_signing(now_s)
+            if self.finished:
+                return
         t = self.sim_time_s
         self._watch_progress(t)
         for sid in self.fleet.online():
@@ -273,14 +291,37 @@ class GroundStation(Node):
             for sid, verdict in self.refused_systems.items()
         ]
 
-    def _tell_refusals(self) -> None:
-        """Say once per system that its messages are refused (it is not heard, not lost)."""
-        told = len(self.signing_notices)
-        for (sid, verdict), message in list(
-            zip(self.refused_systems.items(), self.refusal_notices(), strict=True)
-        )[told:]:
-            self.signing_notices.append(message)
-            self._log(self.sim_time_s, SigningRefused(sid, verdict.value, message))
+    def _check_signing(self, now_s: float) -> None:
+        """Say once per system what signing keeps apart; end the run if it keeps all apart.
+
+        A keyed station refuses a vehicle's messages (it is not heard, not lost); an
+        unkeyed one hears a vehicle that signs, which will obey nothing it is sent.
+        """
+        if self.signing is not None:
+            told = len(self.signing_notices)
+            for (sid, verdict), message in list(
+                zip(self.refused_systems.items(), self.refusal_notices(), strict=True)
+            )[told:]:
+                self.signing_notices.append(message)
+                self._log(self.sim_time_s, SigningRefused(sid, verdict.value, message))
+            apart = not self.fleet.vehicles
+        else:
+            for sid in list(self.signed_systems)[self._told_signed :]:
+                message = (
+                    f"system {sid} signs its messages and this station has no key "
+                    "(--signing-key-file): it will obey nothing the station sends"
+                )
+                self.signing_notices.append(message)
+                self._log(self.sim_time_s, SigningRefused(sid, "station unkeyed", message))
+            self._told_signed = len(self.signed_systems)
+            heard = self.fleet.vehicles
+            apart = bool(heard) and all(sid in self.signed_systems for sid in heard)
+        if not apart:
+            self._mismatch_since_s = None
+        elif self._mismatch_since_s is None:
+            self._mismatch_since_s = now_s
+        elif now_s - self._mismatch_since_s >= ROLL_CALL_S:
+            self._end(SIGNING_MISMATCH, self.sim_time_s)
 
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
@@ -456,6 +497,7 @@ class GroundStation(Node):
             "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
             "signing": self._signing_report(),
+            "signing_notices": list(self.signing_notices),
         }
 
     def _signing_report(self) -> dict[str, Any] | None:

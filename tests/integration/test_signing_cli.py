@@ -11,7 +11,7 @@ import pytest
 
 from protocol.signing import key_from_text
 from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port, write_mission
-from tests.integration.test_gcs_run import run_gcs
+from tests.integration.test_gcs_run import SPEEDUP, errors_m, run_gcs
 
 pytestmark = pytest.mark.integration
 PASSPHRASE = "correct horse battery staple"
@@ -124,3 +124,72 @@ def test_a_key_file_others_may_read_is_warned_about(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"gcs: warning: {path}: the signing key file is readable by other users" in done.stderr
     assert_no_key_in(done.stdout, done.stderr)
+
+
+def serve_against_fleet(tmp_path: Path, serve_key: bool, fleet_key: bool) -> tuple[int, str, Path]:
+    """``gcs serve`` (default --wait-s) against a 2-vehicle fleet, keyed as told."""
+    mission = write_mission(tmp_path)
+    listen = f"{LOOPBACK}:{free_udp_port()}"
+    out = tmp_path / "run"
+    key = ["--signing-key-file", str(key_file(tmp_path))]
+    serve = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "serve", "--mission", str(mission), "--listen", listen,
+         "--out", str(out), *(key if serve_key else [])],
+        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    fleet = None
+    try:
+        extra = key if fleet_key else []
+        fleet = FleetProcess.start(mission, n=2, speedup=10, outs=[listen], extra=extra)
+        _, stderr = serve.communicate(timeout=120)
+    finally:
+        if fleet is not None:
+            fleet.close()
+        if serve.poll() is None:
+            serve.kill()
+            serve.wait()
+    return serve.returncode, stderr, out
+
+
+def test_a_keyed_station_ends_a_run_with_an_unkeyed_fleet_with_the_reason(
+    tmp_path: Path,
+) -> None:
+    status, stderr, out = serve_against_fleet(tmp_path, serve_key=True, fleet_key=False)
+    assert status == 1, stderr[-2000:]
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("gcs: the run ended early (signing mismatch): "), last
+    assert "unsigned messages from system 1 refused" in last
+    report = json.loads((out / "report.json").read_text())
+    assert report["end_reason"] == "signing mismatch" and report["vehicles"] == []
+    assert report["signing"]["unsigned_heard"] > 0
+    assert set(report["signing"]["refused_systems"]) == {"1", "2"}
+
+
+def test_an_unkeyed_station_ends_a_run_with_a_keyed_fleet_with_the_reason(
+    tmp_path: Path,
+) -> None:
+    status, stderr, out = serve_against_fleet(tmp_path, serve_key=False, fleet_key=True)
+    assert status == 1, stderr[-2000:]
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("gcs: the run ended early (signing mismatch): "), last
+    assert "system 1 signs its messages and this station has no key" in last
+    report = json.loads((out / "report.json").read_text())
+    assert report["end_reason"] == "signing mismatch" and report["signing"] is None
+
+
+def test_gcs_run_with_a_key_completes_the_paper_mission_over_udp(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    done = run_gcs(
+        ["run", "missions/paper.yaml", "--out", str(out), "--speedup", f"{SPEEDUP:g}",
+         "--signing-key-file", str(key_file(tmp_path))],
+        240,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads((out / "report.json").read_text())
+    truth = json.loads((out / "truth.json").read_text())
+    assert report["complete"] and max(errors_m(report, truth)) <= 50.0
+    signing = report["signing"]
+    assert signing["signed"] > 1000 and signing["refused_systems"] == {}
+    assert_no_key_in(done.stdout, done.stderr, (out / "events.jsonl").read_bytes(),
+                     (out / "flight.tlog").read_bytes())  # fmt: skip
