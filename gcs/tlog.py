@@ -11,6 +11,9 @@ stamp in the future for a byte-swapped one). The log is written as the run
 goes: packets are buffered and written out at least every ``flush_period_s``
 wall seconds and at close, so a killed run leaves a log readable up to its
 last whole packet.
+
+A SETUP_SIGNING frame is logged with its key blanked (zeros, the CRC made
+right again, a signature left as it was): the log never holds a signing key.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO
+
+from protocol.dialect_module import mavlink
 
 TLOG_NAME = "flight.tlog"
 
@@ -77,6 +82,9 @@ class TlogWriter:
             self._record(frame, now_s)
 
     def _record(self, data: bytes, now_s: float) -> None:
+        # MAVLink 2 message id 256 (SETUP_SIGNING) in bytes 7..9 of the header.
+        if data[7:10] == _SETUP_SIGNING_ID and data[0] == 0xFD:
+            data = _blank_key(data)
         buffer = self._buffer
         buffer.append(_STAMP.pack(int(self._stamp(now_s) * 1e6)))
         buffer.append(data)
@@ -162,6 +170,27 @@ def _frame_length(data: bytes, start: int) -> int | None:
     if magic == 0xFE:
         return 8 + payload
     return None
+
+
+_SETUP_SIGNING = mavlink.MAVLink_setup_signing_message
+_SETUP_SIGNING_ID = _SETUP_SIGNING.id.to_bytes(3, "little")
+#: Where the key lies in SETUP_SIGNING's payload (after initial_timestamp and the targets).
+_KEY_START, _KEY_END = 10, 42
+
+
+def _blank_key(frame: bytes) -> bytes:
+    """A SETUP_SIGNING frame with zeros for its key and a CRC that fits them."""
+    payload_len = frame[1]
+    end = 10 + payload_len  # header and payload
+    if len(frame) < end + 2:
+        return frame
+    out = bytearray(frame)
+    blank_end = min(10 + _KEY_END, end)
+    out[10 + _KEY_START : blank_end] = bytes(max(blank_end - 10 - _KEY_START, 0))
+    crc = mavlink.x25crc(bytes(out[1:end]))
+    crc.accumulate(bytes((_SETUP_SIGNING.crc_extra,)))
+    out[end : end + 2] = crc.crc.to_bytes(2, "little")
+    return bytes(out)
 
 
 def _frames(data: bytes) -> list[bytes]:

@@ -207,6 +207,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="sign everything and obey only messages signed with this key (64 hex digits "
         "or a passphrase, whose SHA-256 is the key)",
     )
+    up.add_argument(
+        "--accept-signing-setup",
+        action="store_true",
+        help="without a key, take the first key a SETUP_SIGNING brings (trust on first use)",
+    )
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
     up.set_defaults(run=_up)
     return parser
@@ -259,6 +264,7 @@ def _up(args: argparse.Namespace) -> int:
         truth_out=Path(args.truth_out) if args.truth_out else None,
         quiet=args.quiet,
         signing_key=key,
+        accept_signing_setup=args.accept_signing_setup,
     )
     try:
         status = run_up(host, options)

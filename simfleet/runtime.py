@@ -32,6 +32,7 @@ from pathlib import Path
 from protocol.links.udp import EndpointGroup
 from protocol.node import Address, signing_text
 from protocol.signing import SigningKey, SigningSession
+from protocol.signing_setup import SigningSetupServer
 from simfleet.fleet_host import FleetHost
 
 #: Seconds of wall time between two status lines.
@@ -76,6 +77,8 @@ class UpOptions:
     status_period_s: float = STATUS_PERIOD_S
     signing_key: SigningKey | None = None
     """Every vehicle signs with it and obeys only what is signed with it."""
+    accept_signing_setup: bool = False
+    """An unkeyed vehicle takes its first key from an unsigned SETUP_SIGNING."""
 
 
 async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) -> None:
@@ -83,9 +86,12 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
     clock = SimClock(host, options.speedup, time.monotonic)
     group = EndpointGroup(clock=clock, time_scale=options.speedup)
     try:
-        if options.signing_key is not None:
-            for vehicle in host.vehicles:
+        for vehicle in host.vehicles:
+            if options.signing_key is not None:
                 vehicle.use_signing(SigningSession(options.signing_key), time.time)
+            vehicle.add_service(
+                SigningSetupServer(vehicle, time.time, accept_unkeyed=options.accept_signing_setup)
+            )
         for vehicle in host.vehicles:
             # Peers heartbeat at 1 Hz of *their* clock, the wall clock: a peer stays
             # known for 10 wall seconds of silence, whatever the speedup.

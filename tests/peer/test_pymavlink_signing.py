@@ -148,3 +148,55 @@ def test_an_unkeyed_pymavlink_is_answered_nothing_but_still_receives_signed_tele
         assert "AUTOPILOT_VERSION" not in [m.get_type() for m in got]
     finally:
         peer.close()
+
+
+NEW_KEY = hashlib.sha256(b"rotated").digest()
+
+
+def setup_signing(key: bytes) -> pymav.MAVLink_message:
+    stamp = int((time.time() - 1_420_070_400) * 100_000)
+    return pymav.MAVLink_setup_signing_message(1, 1, list(key), stamp)
+
+
+def test_a_setup_signing_signed_with_the_key_rotates_it(keyed_fleet: FleetProcess) -> None:
+    peer = Peer(keyed_fleet.port(1), KEY)
+    try:
+        peer.send(peer.frame(pymav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))
+        peer.send(peer.frame(setup_signing(NEW_KEY), Peer.signer(None)))  # unsigned: refused
+        peer.send(peer.frame(peer.command(pymav.MAV_CMD_GET_HOME_POSITION)))
+        assert acks(peer.until("COMMAND_ACK", 10.0)) == [pymav.MAV_CMD_GET_HOME_POSITION]
+        peer.send(peer.frame(setup_signing(NEW_KEY)))
+        peer.send(peer.frame(peer.command(pymav.MAV_CMD_SET_MESSAGE_INTERVAL, 0)))  # old key
+        peer.reader.signing.secret_key = NEW_KEY
+        new = Peer.signer(NEW_KEY)
+        peer.send(peer.frame(peer.command(pymav.MAV_CMD_REQUEST_MESSAGE, 148), new))
+        got = peer.until("AUTOPILOT_VERSION", 10.0)
+        assert acks(got) == [pymav.MAV_CMD_REQUEST_MESSAGE]
+    finally:
+        peer.close()
+
+
+@pytest.mark.parametrize("accept", [False, True])
+def test_an_unkeyed_fleet_takes_a_first_key_only_with_accept_signing_setup(
+    tmp_path: Path, accept: bool
+) -> None:
+    extra = ["--accept-signing-setup"] if accept else []
+    with FleetProcess.start(write_mission(tmp_path), n=1, speedup=5, extra=extra) as fleet:
+        peer = Peer(fleet.port(1), None)
+        if not accept:
+            peer.reader.signing.secret_key = None  # unsigned answers: nothing to judge
+        try:
+            peer.send(peer.frame(pymav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))
+            peer.send(peer.frame(setup_signing(KEY)))
+            # Unsigned after it: obeyed only by a vehicle still unkeyed.
+            peer.send(peer.frame(peer.command(pymav.MAV_CMD_GET_HOME_POSITION)))
+            keyed = Peer.signer(KEY)
+            peer.send(peer.frame(peer.command(pymav.MAV_CMD_REQUEST_MESSAGE, 148), keyed))
+            got = peer.until("AUTOPILOT_VERSION", 10.0)
+            expected = [pymav.MAV_CMD_REQUEST_MESSAGE]
+            if not accept:
+                expected.insert(0, pymav.MAV_CMD_GET_HOME_POSITION)
+            assert acks(got) == expected
+            assert all(msg.get_signed() is accept for msg in got)
+        finally:
+            peer.close()

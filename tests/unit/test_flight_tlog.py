@@ -23,6 +23,7 @@ from gcs.launcher import fly_lockstep, run_lockstep
 from gcs.station import GCS_SYSTEM_ID, GroundStation
 from gcs.tlog import LOCKSTEP_EPOCH_S, TLOG_NAME, TlogWriter, lockstep_stamp, read_tlog
 from protocol.codec import Codec
+from protocol.dialect_module import mavlink as mav
 from protocol.mission_file import load_mission
 from tests.fleet_process import ROOT
 
@@ -117,3 +118,20 @@ def test_gcs_run_lockstep_leaves_flight_tlog_in_the_run_folder(tmp_path: Path) -
     run_lockstep(mission, tmp_path, events=False, plot=False)
     records, torn = read_tlog((tmp_path / TLOG_NAME).read_bytes())
     assert records and not torn
+
+
+def test_a_setup_signing_is_logged_with_its_key_blanked_and_a_valid_crc() -> None:
+    key = bytes(range(1, 33))
+    frame = Codec(255, 190).encode(mav.MAVLink_setup_signing_message(1, 1, list(key), 77))
+    heartbeat = Codec(1, 1).encode(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+    tlog = TlogWriter(io.BytesIO(), lockstep_stamp)
+    tlog.received(heartbeat + frame, 1.0)
+    tlog.sent(frame, 2.0)
+    data = tlog.getvalue()
+    assert key not in data and key[:8] not in data
+    records, torn = read_tlog(data)
+    assert not torn and len(records) == 3
+    decoded = [Codec(9, 9).decode_datagram(packet) for _, packet in records]
+    assert [len(msgs) for msgs in decoded] == [1, 1, 1]  # every CRC right
+    blanked = decoded[1][0]
+    assert list(blanked.secret_key) == [0] * 32 and blanked.initial_timestamp == 77
