@@ -82,8 +82,8 @@ class TlogWriter:
             self._record(frame, now_s)
 
     def _record(self, data: bytes, now_s: float) -> None:
-        # MAVLink 2 message id 256 (SETUP_SIGNING) in bytes 7..9 of the header.
-        if data[7:10] == _SETUP_SIGNING_ID and data[0] == 0xFD:
+        # MAVLink 2 message id 256 (SETUP_SIGNING) in bytes 7..9 of the header, low first.
+        if len(data) > 9 and data[8] == 1 and data[7] == 0 and data[9] == 0 and data[0] == 0xFD:
             data = _blank_key(data)
         buffer = self._buffer
         buffer.append(_STAMP.pack(int(self._stamp(now_s) * 1e6)))
@@ -173,7 +173,6 @@ def _frame_length(data: bytes, start: int) -> int | None:
 
 
 _SETUP_SIGNING = mavlink.MAVLink_setup_signing_message
-_SETUP_SIGNING_ID = _SETUP_SIGNING.id.to_bytes(3, "little")
 #: Where the key lies in SETUP_SIGNING's payload (after initial_timestamp and the targets).
 _KEY_START, _KEY_END = 10, 42
 
