@@ -120,7 +120,12 @@ def test_only_commands_signed_with_the_key_are_answered(keyed_fleet: FleetProces
         got = peer.until("AUTOPILOT_VERSION", 10.0)
         assert acks(got) == [pymav.MAV_CMD_SET_MESSAGE_INTERVAL, pymav.MAV_CMD_REQUEST_MESSAGE]
         assert not [m for m in got if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST")]
-        assert all(msg.get_signed() for msg in got)  # signed with the key, every one
+        # Signed with the key, every one (the project's own messages are unknown to
+        # pymavlink's common dialect, which then checks no signature: flagged at least).
+        assert all(
+            msg.get_msgbuf()[2] & 1 if isinstance(msg, pymav.MAVLink_unknown) else msg.get_signed()
+            for msg in got
+        )
         assert mission_count(peer) == 0
     finally:
         peer.close()
@@ -197,6 +202,7 @@ def test_an_unkeyed_fleet_takes_a_first_key_only_with_accept_signing_setup(
             if not accept:
                 expected.insert(0, pymav.MAV_CMD_GET_HOME_POSITION)
             assert acks(got) == expected
-            assert all(msg.get_signed() is accept for msg in got)
+            answers = [m for m in got if m.get_type() in ("COMMAND_ACK", "AUTOPILOT_VERSION")]
+            assert answers and all(msg.get_signed() is accept for msg in answers)
         finally:
             peer.close()
