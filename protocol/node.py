@@ -158,7 +158,7 @@ class Node:
         self._wall_clock: Callable[[], float] | None = None
         self.use_signing(signing, wall_clock)
         self.refused_systems: dict[int, Verdict] = {}
-        """Keyed node: per system id, the verdict that first refused one of its frames."""
+        """Keyed node: per system id (so at most 256), the verdict that first refused it."""
         self.system_id = system_id
         self.component_id = component_id
         self.services: list[Microservice] = list(services)
