@@ -16,10 +16,12 @@ from typing import Any, TypeVar
 from gcs.run_folder import write_results
 from gcs.search import SearchConfig
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
+from gcs.station import SIGNING_MISMATCH
 from gcs.web.live import ViewError
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
 from protocol.node import Address
+from protocol.signing import KeyFileError, SigningKey, key_option
 
 T = TypeVar("T")
 
@@ -38,6 +40,7 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError(f"--listen: {exc}") from None
     out = Path(args.out)
     view = _http(args)
+    key = _signing_key(args)
 
     async def main() -> int:
         stop = asyncio.Event()
@@ -52,6 +55,7 @@ def _serve(args: argparse.Namespace) -> int:
             on_listening=lambda a: print(f"gcs: listening on udp {a[0]}:{a[1]}", file=sys.stderr),
             stop=stop,
             view=view,
+            signing_key=key,
         )
         report = write_results(out, result.station, result.wall_time_s)
         print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
@@ -83,16 +87,23 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     view = _http(args)
+    key = _signing_key(args)
     try:
         if args.lockstep:
-            outcome = run_lockstep(mission, out, seed=args.seed, status=sys.stderr, view=view)
+            outcome = run_lockstep(
+                mission, out, seed=args.seed, status=sys.stderr, view=view, signing_key=key
+            )
         else:
             if args.seed is not None:
                 raise UsageError(
                     "--seed: only with --lockstep (the fleet process uses the mission's)"
                 )
             try:
-                outcome = run_udp(mission, out, speedup=args.speedup, status=sys.stderr, view=view)
+                outcome = run_udp(
+                    mission, out, speedup=args.speedup, status=sys.stderr, view=view,
+                    signing_key=key,
+                    fleet_key_file=Path(args.signing_key_file) if key is not None else None,
+                )  # fmt: skip
             except NoFleet as exc:
                 print(f"gcs: {exc}", file=sys.stderr)
                 return 1
@@ -112,6 +123,10 @@ def _run(args: argparse.Namespace) -> int:
 def _end_status(report: dict[str, Any]) -> int:
     """0 for a run that ended as the mission says; 1, with a line why, when the fleet was lost."""
     reason = report["end_reason"]
+    if reason == SIGNING_MISMATCH:
+        print(f"gcs: the run ended early ({reason}): {'; '.join(report['signing_notices'])}",
+              file=sys.stderr)  # fmt: skip
+        return 1
     if reason in (FLEET_SILENT, FLEET_EXITED):
         print(f"gcs: the run ended early ({reason}); the run folder holds what was known",
               file=sys.stderr)  # fmt: skip
@@ -164,6 +179,9 @@ def _campaign(args: argparse.Namespace) -> int:
         raise UsageError("--workers and --scheduler: choose one (the cluster has its own workers)")
     if args.runs is not None and args.runs < 1:
         raise UsageError(f"--runs: must be >= 1, got {args.runs}")
+    if args.signing_key_file is not None and args.scheduler is not None:
+        raise UsageError("--signing-key-file: not with --scheduler (the key is not sent out)")
+    key = _signing_key(args)
     try:
         strategies = parse_strategies(args.strategies) if args.strategies else None
     except ValueError as exc:
@@ -198,7 +216,7 @@ def _campaign(args: argparse.Namespace) -> int:
             prepare(out, Path(args.file), mission, spec)
         outcome = run_campaign(
             mission, spec, out, workers=args.workers, scheduler=args.scheduler,
-            run_folders=args.run_folders, progress=sys.stderr,
+            run_folders=args.run_folders, progress=sys.stderr, signing_key=key,
         )  # fmt: skip
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
@@ -210,6 +228,24 @@ def _campaign(args: argparse.Namespace) -> int:
     print(f"{outcome.ran} runs in {outcome.wall_time_s:.1f} s; wrote {out}/campaign.csv, "
           "summary.md, campaign.png")  # fmt: skip
     return 0
+
+
+def _signing_key(args: argparse.Namespace) -> SigningKey | None:
+    try:
+        return key_option(
+            args.signing_key_file, lambda text: print(f"gcs: warning: {text}", file=sys.stderr)
+        )
+    except KeyFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _add_signing(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--signing-key-file",
+        metavar="FILE",
+        help=f"MAVLink 2 signing: {what} (the file holds 64 hex digits or a passphrase, "
+        "whose SHA-256 is the key, as MAVProxy's `signing key`)",
+    )
 
 
 def _http(args: argparse.Namespace) -> Address | None:
@@ -265,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
     )
     _add_http(serve_cmd)
+    _add_signing(serve_cmd, "sign everything, obey only vehicles that sign with this key")
     serve_cmd.set_defaults(run=_serve)
 
     run_cmd = commands.add_parser(
@@ -286,6 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
     _add_http(run_cmd)
+    _add_signing(run_cmd, "key the station and the fleet (the fleet process gets the file)")
     run_cmd.set_defaults(run=_run)
 
     replay_cmd = commands.add_parser(
@@ -340,6 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-folders", action="store_true",
         help="also write DIR/runs/<strategy>-<seed>/ (report, truth, events.jsonl; no plot)",
     )  # fmt: skip
+    _add_signing(camp, "every run signs and verifies (measures the cost of signing)")
     camp.set_defaults(run=_campaign)
     return parser
 
