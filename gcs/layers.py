@@ -1,23 +1,31 @@
-"""Altitude layers: each vehicle of the fleet flies its own altitude, a few tens of metres apart.
+"""Altitude layers: each vehicle of the fleet flies its own altitude, 110 m apart.
 
 Vertical separation is the oldest deconfliction measure of air traffic
 control (a flight level per aircraft): two vehicles on different layers
-cannot collide whatever their tracks, and the reactive avoidance of the
-proximity sensors only has to add horizontal room. The layers stay within
-the range the Puma's linear model and its altitude loop handle: the model is
-linearised about trim at the mission altitude, and a climb of 45 m settles in
-under ten seconds with the pitch within about 10 deg (a step of 100 m
-already drives the loop far past the small perturbations the model means).
-The station knows only its vehicles' system ids, so the layer is a function
-of the id.
+cannot come within the layer spacing of each other whatever their tracks,
+and the reactive avoidance of the proximity sensors and the station's
+conflict probe only have to keep vehicles that share a layer apart. The
+spacing, 110 m, is the 100 m separation goal plus the few metres a layer is
+held to. The layers stay within what the Puma's linear model handles: the
+model's aerodynamics do not depend on altitude, and the vehicles climb and
+descend to a new altitude at their climb-rate limit (``CLIMB_RATE_MPS``,
+2.5 m/s by default), which keeps the velocity and attitude perturbations
+small (a 300 m climb: pitch within 2.2 deg, bank within 3.5 deg). At most
+four layers, -165 to +165 m around the mission altitude: more would take
+the vehicles farther from it than the vehicles accept (they clamp an item's
+altitude to the mission altitude +-200 m). In a fleet of more than four,
+ids share the layers in turn (1 and 5, 2 and 6, ...), and vehicles on one
+layer rely on horizontal deconfliction. The station knows only its
+vehicles' system ids, so the layer is a function of the id.
 """
 
 from __future__ import annotations
 
-#: Vertical distance between neighbouring layers, metres.
-LAYER_SPACING_M = 30.0
+#: Vertical distance between neighbouring layers, metres: the 100 m separation goal
+#: plus what the altitude loop holds a layer to.
+LAYER_SPACING_M = 110.0
 #: Number of layers: vehicle ids beyond share them in turn, so the highest layer
-#: is never more than 1.5 spacings (45 m) from the mission altitude.
+#: is never more than 1.5 spacings (165 m) from the mission altitude.
 LAYERS = 4
 
 

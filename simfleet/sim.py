@@ -94,6 +94,13 @@ class VehicleConfig:
         Smoothing of the heading command.
     orbit_radius_m : float
         Radius of the loiter circle flown with no route left, metres.
+    climb_rate_mps : float
+        Vertical speed at which the altitude reference moves to a new
+        waypoint altitude, m/s (ArduPilot's WPNAV_SPEED_UP/DN): a change of a
+        few hundred metres is flown as a steady climb or descent, not a step
+        (0.5-3 m/s, :data:`simfleet.vehicle.CLIMB_RATE_RANGE_MPS`; a 100 m step
+        drives the altitude loop far past the small perturbations the linear
+        model means).
     """
 
     gains: AutopilotGains = DEFAULT_GAINS
@@ -103,6 +110,7 @@ class VehicleConfig:
     avoidance_enabled: bool = True
     heading_filter: HeadingFilter = field(default_factory=HeadingFilter)
     orbit_radius_m: float = 800.0
+    climb_rate_mps: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -117,6 +125,7 @@ class PackedConfig:
     filter_max_step_rad: NDArray[np.float64]
     filter_avoidance_max_step_rad: NDArray[np.float64]
     orbit_radius_m: NDArray[np.float64]
+    climb_step_m: NDArray[np.float64]
 
 
 def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> PackedConfig:
@@ -136,6 +145,7 @@ def pack_config(configs: Sequence[VehicleConfig], control_dt_s: float) -> Packed
             [c.heading_filter.avoidance_rate_limit_radps * control_dt_s for c in configs]
         ),
         orbit_radius_m=column("orbit_radius_m"),
+        climb_step_m=column("climb_rate_mps") * control_dt_s,
     )
 
 
@@ -185,6 +195,9 @@ class FleetState:
     avoidance_hold_m : ndarray, shape (n,)
         Distance still to fly on the avoidance heading once the sensors are
         clear, metres (:func:`simfleet.avoidance.avoidance_step`).
+    altitude_reference_m : ndarray, shape (n,)
+        The altitude loop's reference, metres above the origin: it moves to
+        the steering altitude at most ``climb_rate_mps`` per second.
     """
 
     time_s: float
@@ -197,6 +210,7 @@ class FleetState:
     heading_offset_rad: NDArray[np.float64]
     proximity: ProximityReading
     avoidance_hold_m: NDArray[np.float64]
+    altitude_reference_m: NDArray[np.float64]
 
 
 def trimmed_state(
@@ -221,6 +235,7 @@ def trimmed_state(
         heading_offset_rad=np.zeros(n),
         proximity=ProximityReading.unread(n),
         avoidance_hold_m=np.zeros(n),
+        altitude_reference_m=np.array(altitude_m, dtype=np.float64),
     )
 
 
@@ -243,7 +258,7 @@ def control_update(
         dm, config, world, state, steering, state.x, state.position_ned_m,
         state.velocity_ned_mps, substeps=1, integrate=False,
     )  # fmt: skip
-    controls, integral, heading, offset, hold, port, starboard = out
+    controls, integral, heading, offset, hold, port, starboard, reference = out
     reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s,
@@ -256,6 +271,7 @@ def control_update(
         heading_offset_rad=offset,
         proximity=reading,
         avoidance_hold_m=hold,
+        altitude_reference_m=reference,
     )
 
 
@@ -276,7 +292,8 @@ def _run_rows(
 
     `x`, `position_ned_m` and `velocity_ned_mps` are advanced in place when
     integrating; returns the new control state (controls, integral, heading,
-    offset, hold, port, starboard) and whether any sensor alerted.
+    offset, hold, port, starboard, altitude reference) and whether any sensor
+    alerted.
     """
     obstacles = world.obstacles
     out = _copy_control_state(state)
@@ -301,6 +318,7 @@ def _run_rows(
         config.filter_max_step_rad,
         config.filter_avoidance_max_step_rad,
         config.orbit_radius_m,
+        config.climb_step_m,
         obstacles.north_m,
         obstacles.east_m,
         obstacles.velocity_north_mps,
@@ -330,6 +348,7 @@ def _copy_control_state(
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.float64],
+    NDArray[np.float64],
 ]:
     """Fresh copies of what a control update changes (the kernels update them in place)."""
     return (
@@ -340,6 +359,7 @@ def _copy_control_state(
         state.avoidance_hold_m.copy(),
         state.proximity.port_range_m.copy(),
         state.proximity.starboard_range_m.copy(),
+        state.altitude_reference_m.copy(),
     )
 
 
@@ -355,6 +375,7 @@ def _fly_rows(
     avoidance_hold_m: NDArray[np.float64],
     port_range_m: NDArray[np.float64],
     starboard_range_m: NDArray[np.float64],
+    altitude_reference_m: NDArray[np.float64],
     target_north_m: NDArray[np.float64],
     target_east_m: NDArray[np.float64],
     target_altitude_m: NDArray[np.float64],
@@ -369,6 +390,7 @@ def _fly_rows(
     filter_max_step_rad: NDArray[np.float64],
     filter_avoidance_max_step_rad: NDArray[np.float64],
     orbit_radius_m: NDArray[np.float64],
+    climb_step_m: NDArray[np.float64],
     obstacle_north_m: NDArray[np.float64],
     obstacle_east_m: NDArray[np.float64],
     obstacle_velocity_north_mps: NDArray[np.float64],
@@ -401,7 +423,11 @@ def _fly_rows(
     restarts from the nose. After the sensors clear the smoothed command is
     held for the hold distance, then line of sight resumes.
 
-    Every array argument up to `starboard_range_m` is updated in place. The
+    The altitude loop holds a reference that moves to the target altitude
+    by at most `climb_step_m` per period (the climb-rate limit), so a new
+    waypoint altitude is flown as a steady climb or descent, not a step.
+
+    Every array argument up to `altitude_reference_m` is updated in place. The
     obstacles' centres are taken at each controller update's time, as
     :meth:`simfleet.world.Obstacles.centres_at` gives them; the other
     vehicles, which the sensors see too, where their position and velocity at
@@ -541,7 +567,11 @@ def _fly_rows(
                 )
             heading = smooth_kernel(filtered, command, filter_gain[i], max_step)
             heading_command_rad[i] = heading
-            error[0] = target_altitude_m[i] + position_ned_m[i, 2]
+            reference = altitude_reference_m[i]
+            climb = target_altitude_m[i] - reference
+            reference += max(-climb_step_m[i], min(climb_step_m[i], climb))
+            altitude_reference_m[i] = reference
+            error[0] = reference + position_ned_m[i, 2]
             error[1] = -x[i, _U]
             error[2] = -x[i, _V]
             error[3] = wrap_pi_one(heading - psi)
@@ -636,6 +666,7 @@ def advance(
         heading_offset_rad=state.heading_offset_rad,
         proximity=state.proximity,
         avoidance_hold_m=state.avoidance_hold_m,
+        altitude_reference_m=state.altitude_reference_m,
     )
 
 
@@ -664,7 +695,7 @@ def fly(
     )  # fmt: skip
     if gust_mps is not None:
         x[:, S.U : S.W + 1] += gust_mps
-    controls, integral, heading, offset, hold, port, starboard = out
+    controls, integral, heading, offset, hold, port, starboard, reference = out
     reading = ProximityReading(port, starboard, any_alert)
     return FleetState(
         time_s=state.time_s + dm.control_dt_s,
@@ -677,6 +708,7 @@ def fly(
         heading_offset_rad=offset,
         proximity=reading,
         avoidance_hold_m=hold,
+        altitude_reference_m=reference,
     )
 
 

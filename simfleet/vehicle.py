@@ -9,10 +9,12 @@ hands mission changes back to it; it owns no socket and no clock, so the
 same vehicle runs over UDP and in lockstep. Its ``now_s`` is simulated time
 (``time_boot_ms`` is simulated time since the fleet started).
 
-Waypoint altitudes are held near the trim altitude: the linear model is
-valid only for small perturbations, so an item's altitude is clamped to
-within ``ALTITUDE_BAND_M`` of the mission altitude (a MAVSDK example's 10 m
-would otherwise send a 1228 m Puma into the ground).
+Waypoint altitudes are held near the trim altitude: the model is
+linearised about trim at the mission altitude, so an item's altitude is
+clamped to within ``ALTITUDE_BAND_M`` of it (a MAVSDK example's 10 m would
+otherwise send a 1228 m Puma into the ground). The vehicle climbs or
+descends to an item's altitude at its climb rate (``CLIMB_RATE_MPS``), so
+what has to stay small, velocity and attitude, does.
 """
 
 from __future__ import annotations
@@ -38,8 +40,14 @@ from simfleet.sim import Fleet, Telemetry, VehicleConfig
 
 m = mavlink
 
-#: Waypoint altitudes are clamped to the mission altitude +- this (metres).
-ALTITUDE_BAND_M = 100.0
+#: Waypoint altitudes are clamped to the mission altitude +- this (metres): room
+#: for the station's altitude layers (:mod:`gcs.layers`, up to +-165 m).
+ALTITUDE_BAND_M = 200.0
+#: Range of the CLIMB_RATE_MPS parameter, m/s. A climb's w, pitch and controls
+#: grow with the rate: at 3 m/s the tail rotor (countering the collective's
+#: torque) needs 1.9 deg of its 2.9 deg authority, leaving room for a turn;
+#: at 5 m/s every control saturates and the altitude loop diverges.
+CLIMB_RATE_RANGE_MPS = (0.5, 3.0)
 
 #: Default telemetry rates (Hz), the fleet issue's list.
 DEFAULT_RATES_HZ: dict[int, float] = {
@@ -240,22 +248,25 @@ class MavlinkVehicle(Node):
                     on_change=self._gain_setter(loop, term),
                     description=f"{loop} loop {term}",
                 )
-        settings: tuple[tuple[str, float, float, float, _ConfigChange], ...] = (
+        settings: tuple[tuple[str, float, float, float, _ConfigChange, str], ...] = (
             ("WP_RADIUS_M", config.acceptance_radius_m, *ACCEPTANCE_RADIUS_RANGE_M,
-             lambda c, v: dataclasses.replace(c, acceptance_radius_m=v)),
+             lambda c, v: dataclasses.replace(c, acceptance_radius_m=v), "metres"),
             ("PRX_RANGE_M", config.proximity_range_m, 0.0, 2000.0,
-             lambda c, v: dataclasses.replace(c, proximity_range_m=v)),
+             lambda c, v: dataclasses.replace(c, proximity_range_m=v), "metres"),
             ("SCAN_RADIUS_M", config.scan_radius_m, *SCAN_RADIUS_RANGE_M,
-             lambda c, v: dataclasses.replace(c, scan_radius_m=v)),
+             lambda c, v: dataclasses.replace(c, scan_radius_m=v), "metres"),
+            ("CLIMB_RATE_MPS", config.climb_rate_mps, *CLIMB_RATE_RANGE_MPS,
+             lambda c, v: dataclasses.replace(c, climb_rate_mps=v),
+             "climb and descent rate to a new altitude, m/s"),
         )  # fmt: skip
-        for name, value, low, high, change in settings:
+        for name, value, low, high, change, description in settings:
             self.params.add(
                 name,
                 value,
                 min_value=low,
                 max_value=high,
                 on_change=self._config_setter(change),
-                description="metres",
+                description=description,
             )
         for name, msg_id in (
             ("SR_POSITION_HZ", m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),

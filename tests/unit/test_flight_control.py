@@ -100,3 +100,32 @@ def test_90_degree_turn_settles_without_overshoot_within_the_linear_range(dm) ->
     assert np.max(np.abs(np.degrees(x[:, S.PHI]))) < 25.0
     assert np.max(np.abs(np.degrees(x[:, S.THETA]))) < 5.0
     assert np.max(np.abs(x[:, S.V])) < 2.0
+
+
+def test_a_300_m_climb_and_descent_are_flown_at_the_climb_rate_within_the_linear_range(dm) -> None:
+    config = VehicleConfig()
+    cfg = pack_config([config], dm.controller_dt_s)
+    state = trimmed_state(dm, np.zeros(1), np.zeros(1), np.array([ALT_M]), np.zeros(1))
+    steps = round(250.0 / dm.control_dt_s)
+    nominal_s = 300.0 / config.climb_rate_mps
+    for target_m in (ALT_M + 300.0, ALT_M):
+        steering = Steering(np.array([1e6]), np.zeros(1), np.array([target_m]), np.array([False]))
+        start_m = -state.position_ned_m[0, 2]
+        altitude, xs, controls = [], [], []
+        for _ in range(steps):
+            state = fly(dm, cfg, World(), state, steering)
+            altitude.append(-state.position_ned_m[0, 2])
+            xs.append(state.x[0].copy())
+            controls.append(state.controls[0].copy())
+        altitude_m, x = np.array(altitude), np.array(xs)
+        progress = (altitude_m - start_m) / (target_m - start_m)
+        reached_s = (np.argmax(progress >= 295.0 / 300.0) + 1) * dm.control_dt_s
+        assert nominal_s - 5.0 < reached_s < nominal_s + 10.0  # at about the rate limit
+        assert abs(altitude_m[-1] - target_m) < 1.0  # settled
+        assert np.max(progress) < 1.0 + 10.0 / 300.0  # overshoot under 10 m
+        # Small-perturbation range kept (see README), climb rate w included.
+        assert np.max(np.abs(np.degrees(x[:, S.PHI]))) < 25.0
+        assert np.max(np.abs(np.degrees(x[:, S.THETA]))) < 5.0
+        assert np.max(np.abs(x[:, S.V])) < 2.0
+        assert np.max(np.abs(x[:, S.W])) < 1.2 * config.climb_rate_mps
+        assert np.max(np.abs(controls)) < 0.05

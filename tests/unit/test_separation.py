@@ -29,6 +29,7 @@ from simfleet.sim import (
     StartPose,
     VehicleConfig,
 )
+from simfleet.vehicle import ALTITUDE_BAND_M
 from simfleet.world import World
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -182,24 +183,28 @@ def test_migration_points_differ_and_are_dropped_on_entering_the_area() -> None:
     assert all(w.why != "migrate" for w in strategy.next_waypoints(4, 5.0, 3))
 
 
-def test_altitude_layers_are_apart_and_within_tens_of_metres_of_the_mission_altitude(dm) -> None:
+def test_altitude_layers_are_100_m_apart_and_flown_as_gentle_climbs(dm) -> None:
     offsets = [layer_offset_m(v, 4) for v in (1, 2, 3, 4)]
-    assert sorted(offsets) == pytest.approx([-45.0, -15.0, 15.0, 45.0])
+    assert sorted(offsets) == pytest.approx([-165.0, -55.0, 55.0, 165.0])
     assert min(abs(a - b) for a in offsets for b in offsets if a != b) == LAYER_SPACING_M
+    assert LAYER_SPACING_M >= 100.0
+    # More vehicles than layers: the ids share them in turn, none beyond +-165 m.
     assert layer_offset_m(5, 8) == layer_offset_m(1, 8)
-    assert [layer_offset_m(v, 2) for v in (1, 2)] == [-15.0, 15.0]
-    # The altitude loop takes the highest layer from trim within the perturbations an
-    # avoidance turn already asks of the model (about 23 deg of bank).
-    fleet = Fleet(
-        dm, World(), [StartPose(0.0, 0.0, ALT_M)], VehicleConfig(), np.random.default_rng(0)
-    )
-    fleet.set_route(0, [Waypoint(8000.0, 0.0, altitude_m=ALT_M + max(offsets))])
+    assert max(abs(layer_offset_m(v, 8)) for v in range(1, 9)) == 165.0
+    assert [layer_offset_m(v, 2) for v in (1, 2)] == [-55.0, 55.0]
+    # The vehicles accept the highest layer, and climb to it from trim at the
+    # climb-rate limit within the small perturbations of the linear model.
+    assert max(offsets) <= ALTITUDE_BAND_M
+    config = VehicleConfig()
+    fleet = Fleet(dm, World(), [StartPose(0.0, 0.0, ALT_M)], config, np.random.default_rng(0))
+    fleet.set_route(0, [Waypoint(20000.0, 0.0, altitude_m=ALT_M + max(offsets))])
     worst = np.zeros(9)
-    for _ in range(round(60.0 / dm.control_dt_s)):
+    for _ in range(round(100.0 / dm.control_dt_s)):
         fleet.step()
         np.maximum(worst, np.abs(fleet.state.x[0]), out=worst)
     assert -fleet.state.position_ned_m[0, 2] == pytest.approx(ALT_M + max(offsets), abs=1.0)
-    assert math.degrees(worst[S.THETA]) < 12.0 and math.degrees(worst[S.PHI]) < 25.0
+    assert math.degrees(worst[S.THETA]) < 5.0 and math.degrees(worst[S.PHI]) < 25.0
+    assert worst[S.W] < 1.2 * config.climb_rate_mps
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)

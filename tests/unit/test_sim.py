@@ -90,6 +90,7 @@ def test_physics_integration_stays_within_a_millimetre_of_the_continuous_plant()
             heading_offset_rad=commanded.heading_offset_rad,
             avoidance_hold_m=commanded.avoidance_hold_m,
             proximity=commanded.proximity,
+            altitude_reference_m=commanded.altitude_reference_m,
         )
         gap = np.linalg.norm(discrete.position_ned_m - continuous.position_ned_m)
         worst_m = max(worst_m, float(gap))
