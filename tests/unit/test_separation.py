@@ -13,7 +13,7 @@ from gcs.campaign import Task, row_of
 from gcs.campaign_stats import separation_table
 from gcs.launcher import RunOutcome, fly_lockstep, format_score
 from gcs.layers import LAYER_SPACING_M, layer_offset_m
-from gcs.score import COLLISION_SEPARATION_M
+from gcs.score import COLLISION_SEPARATION_M, SAFE_SEPARATION_M
 from gcs.search import SearchConfig, make_strategy
 from gcs.search.config import STRATEGIES
 from gcs.search.conflicts import CONFLICT_M, ConflictProbe
@@ -211,12 +211,12 @@ def test_altitude_layers_are_100_m_apart_and_flown_as_gentle_climbs(dm) -> None:
 @pytest.mark.parametrize("seed", [3, 8, 13])
 def test_lockstep_runs_keep_vehicles_apart_and_clear_of_obstacles(strategy: str, seed: int) -> None:
     """Over seeds and every strategy (the paper's set-up with a random target, the
-    first 300 s: migration, search and pinpointing), no two vehicles collide and
-    none touches an obstacle."""
+    first 300 s: migration, search and pinpointing), no two vehicles come within the
+    100 m goal (the altitude layers) and none touches an obstacle."""
     mission = load_mission(ROOT / "missions" / "paper-random.yaml")
     mission = replace(
         mission, search=replace(mission.search, strategy=strategy, time_limit_s=300.0)
     )
     truth = fly_lockstep(mission, seed=seed).truth
-    assert truth["min_vehicle_separation_m"] > 2 * COLLISION_SEPARATION_M
+    assert truth["min_vehicle_separation_m"] > SAFE_SEPARATION_M
     assert min(truth["min_obstacle_clearance_m"].values()) > 0.0
