@@ -10,7 +10,13 @@ held to. The layers stay within what the Puma's linear model handles: the
 model's aerodynamics do not depend on altitude, and the vehicles climb and
 descend to a new altitude at their climb-rate limit (``CLIMB_RATE_MPS``,
 2.5 m/s by default), which keeps the velocity and attitude perturbations
-small (a 300 m climb: pitch within 2.2 deg, bank within 3.5 deg). At most
+small (a 300 m climb: pitch within 2.2 deg, bank within 3.5 deg). The
+climb to the layers takes up to 66 s, and the swarm starts abreast in id
+order, so ids alternate below and above the mission altitude (four
+vehicles: -55, +55, -165, +165 m): neighbours move apart vertically at
+twice the climb rate and are a layer apart after 22 s (in id order of the
+layers, 1 and 2 took 44 s and came within 58 m, 46 s in, in a 100-seed
+campaign). At most
 four layers, -165 to +165 m around the mission altitude: more would take
 the vehicles farther from it than the vehicles accept (they clamp an item's
 altitude to the mission altitude +-200 m). In a fleet of more than four,
@@ -41,5 +47,8 @@ def layer_offset_m(vehicle_id: int, fleet_size: int) -> float:
         mission altitude.
     """
     layers = max(1, min(LAYERS, fleet_size))
-    slot = (vehicle_id - 1) % layers
-    return (slot - 0.5 * (layers - 1)) * LAYER_SPACING_M
+    offsets = [(slot - 0.5 * (layers - 1)) * LAYER_SPACING_M for slot in range(layers)]
+    # Nearest the mission altitude first, below before above: neighbouring ids
+    # (neighbours at the start too) climb and descend away from each other.
+    offsets.sort(key=lambda offset_m: (abs(offset_m), offset_m))
+    return offsets[(vehicle_id - 1) % layers]

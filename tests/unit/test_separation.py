@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -186,12 +187,17 @@ def test_migration_points_differ_and_are_dropped_on_entering_the_area() -> None:
 def test_altitude_layers_are_100_m_apart_and_flown_as_gentle_climbs(dm) -> None:
     offsets = [layer_offset_m(v, 4) for v in (1, 2, 3, 4)]
     assert sorted(offsets) == pytest.approx([-165.0, -55.0, 55.0, 165.0])
+    # Neighbouring ids (abreast at the start) leave the mission altitude in opposite
+    # directions, so they are a layer apart after half the climb to the nearest ones.
+    assert offsets == pytest.approx([-55.0, 55.0, -165.0, 165.0])
+    assert all(a * b < 0.0 for a, b in itertools.pairwise(offsets))
     assert min(abs(a - b) for a in offsets for b in offsets if a != b) == LAYER_SPACING_M
     assert LAYER_SPACING_M >= 100.0
     # More vehicles than layers: the ids share them in turn, none beyond +-165 m.
     assert layer_offset_m(5, 8) == layer_offset_m(1, 8)
     assert max(abs(layer_offset_m(v, 8)) for v in range(1, 9)) == 165.0
     assert [layer_offset_m(v, 2) for v in (1, 2)] == [-55.0, 55.0]
+    assert [layer_offset_m(v, 3) for v in (1, 2, 3)] == [0.0, -110.0, 110.0]
     # The vehicles accept the highest layer, and climb to it from trim at the
     # climb-rate limit within the small perturbations of the linear model.
     assert max(offsets) <= ALTITUDE_BAND_M
