@@ -12,7 +12,9 @@ obstacle dead ahead is in both. The sensors cannot tell moving from static,
 nor an obstacle from another aircraft: in a fleet each vehicle also sees the
 others, as circles of :data:`VEHICLE_RADIUS_M` moving at their velocity
 (the paper: "the possibility of a collision with an obstacle or another
-aircraft").
+aircraft"), within :data:`BEAM_HALF_HEIGHT_M` of their own altitude: the
+obstacles (trees, masts, a flock) stand through every altitude the fleet flies,
+another aircraft well above or below passes outside the beam.
 
 The proximity geometry is written once per vehicle (:func:`_proximity_one`,
 scalar); the fleet step calls its compiled kernel and :func:`proximity`
@@ -43,6 +45,12 @@ SECTOR_HALF_ANGLE_RAD = math.radians(90.0)
 #: main rotor is about 15 m across. Also the separation under which two
 #: vehicles count as collided (half a rotor each).
 VEHICLE_RADIUS_M = 7.5
+
+#: Half the height of the proximity sensors' beam at range, metres (about
+#: +-10 deg at 300 m): another vehicle further above or below is not seen. The
+#: station's altitude layers (110 m apart) are vertical separation; without this
+#: a vehicle turned for one passing a layer away and could turn into an obstacle.
+BEAM_HALF_HEIGHT_M = 50.0
 
 
 def scan_fitness(

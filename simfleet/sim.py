@@ -56,7 +56,13 @@ from simfleet.model import (
     _propagate_rows,
     ned_velocity_mps,
 )
-from simfleet.sensors import VEHICLE_RADIUS_M, ProximityReading, proximity_kernel, scan_fitness
+from simfleet.sensors import (
+    BEAM_HALF_HEIGHT_M,
+    VEHICLE_RADIUS_M,
+    ProximityReading,
+    proximity_kernel,
+    scan_fitness,
+)
 from simfleet.world import World
 
 # Compiled code freezes module-level ints, not class attributes.
@@ -431,7 +437,8 @@ def _fly_rows(
     obstacles' centres are taken at each controller update's time, as
     :meth:`simfleet.world.Obstacles.centres_at` gives them; the other
     vehicles, which the sensors see too, where their position and velocity at
-    the step's start put them (at most one step, 0.2 s, of extrapolation).
+    the step's start put them (at most one step, 0.2 s, of extrapolation),
+    when within the beam's half height of the vehicle's altitude.
     Returns whether a sensor alerts at the last update.
     """
     n_obstacles = obstacle_radius_m.shape[0]
@@ -451,6 +458,7 @@ def _fly_rows(
     # taken before any of them moves.
     start_n = position_ned_m[:, 0].copy()
     start_e = position_ned_m[:, 1].copy()
+    start_d = position_ned_m[:, 2].copy()
     start_vn = velocity_ned_mps[:, 0].copy()
     start_ve = velocity_ned_mps[:, 1].copy()
     speed = np.sqrt(start_vn * start_vn + start_ve * start_ve)
@@ -485,7 +493,8 @@ def _fly_rows(
                 slot += direction
                 reach = proximity_range_m[i] + VEHICLE_RADIUS_M + (speed[i] + speed[j]) * step_s
                 d_north, d_east = start_n[j] - start_n[i], start_e[j] - start_e[i]
-                if d_north * d_north + d_east * d_east <= reach * reach:
+                in_beam = abs(start_d[j] - start_d[i]) <= BEAM_HALF_HEIGHT_M
+                if in_beam and d_north * d_north + d_east * d_east <= reach * reach:
                     neighbours[count] = j
                     count += 1
         n_circles = n_obstacles + count

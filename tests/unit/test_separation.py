@@ -45,14 +45,18 @@ def dm():
     )
 
 
-def head_on(dm, avoidance: bool) -> tuple[Fleet, list[float]]:
-    """Two Pumas 4 km apart on reciprocal tracks through one point; 120 s flown."""
-    starts = [StartPose(0.0, 0.0, ALT_M, 0.0), StartPose(4000.0, 0.0, ALT_M, math.pi)]
+def head_on(dm, avoidance: bool, above_m: float = 0.0) -> tuple[Fleet, list[float]]:
+    """Two Pumas 4 km apart on reciprocal tracks through one point, the second `above_m`
+    higher; 120 s flown."""
+    starts = [
+        StartPose(0.0, 0.0, ALT_M, 0.0),
+        StartPose(4000.0, 0.0, ALT_M + above_m, math.pi),
+    ]
     fleet = Fleet(
         dm, World(), starts, VehicleConfig(avoidance_enabled=avoidance), np.random.default_rng(0)
     )
     fleet.set_route(0, [Waypoint(5000.0, 0.0)])
-    fleet.set_route(1, [Waypoint(-1000.0, 0.0)])
+    fleet.set_route(1, [Waypoint(-1000.0, 0.0, altitude_m=ALT_M + above_m)])
     offsets: list[float] = []
     for _ in range(round(120.0 / dm.control_dt_s)):
         fleet.step()
@@ -80,6 +84,14 @@ def test_two_vehicles_head_on_see_each_other_and_both_turn_right(dm) -> None:
     # No dance: once past, both fly on to their waypoints and the sensors are clear.
     assert (fleet.state.heading_offset_rad == 0.0).all()
     assert fleet.state.position_ned_m[0, 0] > 3000.0 > 1000.0 > fleet.state.position_ned_m[1, 0]
+
+
+def test_a_vehicle_a_layer_above_is_outside_the_beam_and_nobody_turns(dm) -> None:
+    # Vertical separation does the work: no manoeuvre that could turn a vehicle into
+    # an obstacle for an aircraft passing 110 m above.
+    fleet, offsets = head_on(dm, avoidance=True, above_m=LAYER_SPACING_M)
+    assert max(offsets) == min(offsets) == 0.0
+    assert fleet.separation.distance_m == pytest.approx(LAYER_SPACING_M, abs=5.0)
 
 
 def test_vehicles_flying_abreast_see_each_other_but_do_not_turn(dm) -> None:
