@@ -12,7 +12,10 @@ ahead of the expected one is dropped and the expected one requested again.
 The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
 gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED.
 While one GCS (system id, component id) uploads, every other one gets DENIED
-for uploads, downloads and clears; the uploading GCS itself may restart with
+for uploads, downloads and clears, except that an upload no item of which has
+come yet gives way to another GCS's ``MISSION_COUNT`` (the server holds one
+transfer: a flood of openings from spoofed senders that never send an item
+cannot keep the real station out); the uploading GCS itself may restart with
 a new ``MISSION_COUNT`` (any count, the same too: the upload starts again at
 item 0, so two plans are never mixed), and a download or clear it starts
 ends its upload.
@@ -279,7 +282,7 @@ class MissionServer(Microservice):
         count = int(msg.count)
         up = self._upload
         if up is not None:
-            if peer != up.peer:
+            if peer != up.peer and up.items:
                 self._ack(peer, mavlink.MAV_MISSION_DENIED)
                 return
             # The same GCS sent MISSION_COUNT again: it restarts, perhaps with another

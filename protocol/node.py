@@ -14,7 +14,11 @@ dropped (``duplicates``); two stations sharing ids on two ports are not
 mistaken for one. A datagram that ends inside a frame (a serial-to-UDP
 bridge cuts frames anywhere) leaves that tail aside, per address (at most
 ``MAX_TAILS`` addresses, each tail shorter than one frame), to be put
-before the next datagram from there. A message whose ``target_system`` is
+before the next datagram from there. The tables a flood of spoofed senders
+could grow are capped, the one heard longest ago going first: ``MAX_PEERS``
+addresses, ``MAX_SOURCES`` (system, component) pairs and, per pair,
+``MAX_SOURCE_ADDRESSES`` addresses (so a message for one system is never
+sent to thousands of ports claiming it). A message whose ``target_system`` is
 nonzero and not ours is dropped (``dropped_by_target``), as is one whose
 ``target_component`` is neither 0 (broadcast), nor our component, nor (for
 the autopilot, component 1) 1. Everything else goes to every service, in
@@ -69,6 +73,12 @@ DEFAULT_PEER_TIMEOUT_S = 10.0
 MAV_COMP_ID_AUTOPILOT1 = 1
 #: Addresses whose datagram ended inside a frame, kept at once (the oldest go first).
 MAX_TAILS = 64
+#: Addresses kept as peers at once (the one heard longest ago goes first).
+MAX_PEERS = 1024
+#: (system, component) pairs kept at once for routing and duplicate detection.
+MAX_SOURCES = 1024
+#: Addresses kept per (system, component) for routing (a few: its radio, a relay).
+MAX_SOURCE_ADDRESSES = 8
 _NEVER = float("-inf")
 #: What encoding a message with a field its type cannot hold raises.
 _ENCODE_ERRORS = (struct.error, OverflowError, TypeError, ValueError)
@@ -123,6 +133,20 @@ class _Source:
     seq: int = -1
     crc: int | None = None
     last_from: Address | None = None
+    system_id: int = 0
+    last_s: float = _NEVER
+    """When its last frame came (node clock, seconds): what eviction orders by."""
+
+    def heard_at(self, addr: Address, now_s: float) -> None:
+        """Note a frame from ``addr`` at ``now_s``; forget the stalest address past the cap."""
+        addresses = self.addresses
+        addresses[addr] = now_s
+        if len(addresses) > MAX_SOURCE_ADDRESSES:
+            del addresses[min(addresses, key=addresses.__getitem__)]
+
+
+def _heard_at(peer: Peer) -> float:
+    return peer.last_heard_s
 
 
 # Per message class: (has target_system, has target_component). Filled lazily.
@@ -239,8 +263,9 @@ class Node:
             source.seq = header.seq
             source.crc = msg._crc
             source.last_from = addr
+            source.last_s = now_s
             if addr is not None:
-                source.addresses[addr] = now_s
+                source.heard_at(addr, now_s)
             if check:
                 has_sys, has_comp = _target_fields(type(msg))
                 if has_sys:
@@ -278,7 +303,8 @@ class Node:
                         self._hear(addr, now_s)
                         key = header.srcSystem << 8 | header.srcComponent
                         source = self._sources.get(key) or self._add_source(key, header.srcSystem)
-                        source.addresses[addr] = now_s
+                        source.last_s = now_s
+                        source.heard_at(addr, now_s)
                 else:
                     counters.unsigned_refused += 1
             elif verdict is Verdict.BAD_SIGNATURE:
@@ -289,14 +315,26 @@ class Node:
         return obeyed
 
     def _hear(self, addr: Address, now_s: float) -> None:
-        peer = self.peers.get(addr)
+        peers = self.peers
+        peer = peers.get(addr)
         if peer is None:
-            self.peers[addr] = Peer(addr, now_s)
+            if len(peers) >= MAX_PEERS:
+                # Only a new address pays for the search, and only when the table is full.
+                del peers[min(peers.values(), key=_heard_at).address]
+            peers[addr] = Peer(addr, now_s)
         else:
             peer.last_heard_s = now_s
 
     def _add_source(self, key: int, system_id: int) -> _Source:
-        source = self._sources[key] = _Source()
+        sources = self._sources
+        if len(sources) >= MAX_SOURCES:
+            oldest_key = min(sources, key=lambda k: sources[k].last_s)
+            oldest = sources.pop(oldest_key)
+            of_system = self._sources_of_system[oldest.system_id]
+            of_system.remove(oldest)
+            if not of_system:
+                del self._sources_of_system[oldest.system_id]
+        source = sources[key] = _Source(system_id=system_id)
         self._sources_of_system.setdefault(system_id, []).append(source)
         return source
 

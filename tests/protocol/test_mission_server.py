@@ -238,6 +238,22 @@ def test_upload_from_a_second_gcs_during_an_upload_is_denied() -> None:
     assert server.items == tuple(items)
 
 
+def test_an_upload_no_item_of_which_came_gives_way_to_another_gcs() -> None:
+    # A spoofed sender that opens uploads and never sends an item must not lock out
+    # the real station (the server holds one transfer at a time).
+    server = with_mission(1)
+    old = server.items
+    server.handle_message(count(5, other=True), 0.0)
+    server.take_messages()
+    items = make_items(2)
+    sent = upload(server, items, 0.1)
+    assert acks(sent) == [mavlink.MAV_MISSION_ACCEPTED]
+    assert server.items == tuple(items) != old
+    # The opener's late item is refused, and changes nothing.
+    server.handle_message(item(make_items(5)[0], other=True), 0.2)
+    assert server.items == tuple(items)
+
+
 def test_a_download_or_clear_by_the_uploading_gcs_ends_its_upload() -> None:
     server = with_mission(2)
     old = server.items

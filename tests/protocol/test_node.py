@@ -9,7 +9,7 @@ import pytest
 
 from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
-from protocol.node import MAX_TAILS, Node
+from protocol.node import MAX_PEERS, MAX_SOURCE_ADDRESSES, MAX_SOURCES, MAX_TAILS, Node
 from protocol.service import Microservice
 
 GCS = ("127.0.0.1", 14550)
@@ -250,3 +250,44 @@ def test_a_tail_joins_only_its_own_senders_next_datagram_and_never_costs_a_frame
     for port in range(2 * MAX_TAILS):
         node.receive_datagram(frame[:5], ("127.0.0.1", 20000 + port), 0.3)
     assert len(node._tails) == MAX_TAILS
+
+
+def test_a_flood_of_new_addresses_evicts_the_peers_heard_longest_ago() -> None:
+    node = Node(1, 1, [Recorder()])
+    station = Codec(255, 190)
+    for i in range(3 * MAX_PEERS):
+        t = i * 0.001
+        if i % 100 == 0:
+            node.receive_datagram(station.encode(heartbeat()), GCS, t)
+        node.receive_datagram(Codec(3, 190).encode(heartbeat()), ("10.0.0.1", 1024 + i), t)
+    assert len(node.peers) == MAX_PEERS
+    assert GCS in node.peers
+    assert ("10.0.0.1", 1024) not in node.peers
+    assert ("10.0.0.1", 1024 + 3 * MAX_PEERS - 1) in node.peers
+
+
+def test_a_message_for_a_system_claimed_from_many_ports_goes_to_its_few_latest() -> None:
+    rec = Recorder()
+    node = Node(1, 1, [rec])
+    ports = [("10.0.0.1", 2000 + i) for i in range(5 * MAX_SOURCE_ADDRESSES)]
+    for i, port in enumerate(ports):
+        node.receive_datagram(Codec(255, 190).encode(heartbeat()), port, i * 0.01)
+    node.receive_datagram(Codec(255, 190).encode(command(1, 1)), GCS, 1.0)
+    rec.send(mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 255, 190))
+    dests = [dest for _, dest in node.datagrams_to_send(1.0)]
+    assert len(dests) == MAX_SOURCE_ADDRESSES
+    assert GCS in dests and ports[-1] in dests and ports[0] not in dests
+
+
+def test_sources_from_every_system_and_component_stay_capped_and_routing_follows() -> None:
+    node = Node(1, 1, [Recorder()])
+    t = 0.0
+    for system_id in range(1, 255):
+        for component_id in range(0, 256, 16):
+            t += 0.001
+            addr = ("10.0.0.1", system_id << 8 | component_id)
+            node.receive_datagram(Codec(system_id, component_id).encode(heartbeat()), addr, t)
+    assert len(node._sources) == MAX_SOURCES
+    assert sum(map(len, node._sources_of_system.values())) == MAX_SOURCES
+    assert node.addresses_of(1) == []  # heard longest ago: forgotten
+    assert node.addresses_of(254, 240) == [("10.0.0.1", 254 << 8 | 240)]
