@@ -144,6 +144,10 @@ class FleetView(Microservice):
         self.origin = origin
         self.track_period_s = track_period_s
         self.vehicles: dict[int, VehicleView] = {}
+        #: PRIMARY_SENSOR readings with a NaN, infinite or out-of-range fitness or scan
+        #: radius, and PROXIMITY_STATE with a non-finite heading offset, dropped (a
+        #: position cannot be either: GLOBAL_POSITION_INT carries integers).
+        self.dropped_readings = 0
         # Link health is the protocol's watchdog (lost after 3 s of silence); the view
         # only turns its peer events into vehicle events.
         self._watchdog = LinkWatchdog()
@@ -192,7 +196,8 @@ class FleetView(Microservice):
         if view is None:
             return
         time_s = self._clock(view, msg.time_boot_ms, now_s)
-        if not 0.0 <= msg.fitness <= 1.0:
+        if not (0.0 <= msg.fitness <= 1.0 and math.isfinite(msg.scan_radius)):
+            self.dropped_readings += 1
             return
         north_m, east_m = self.origin.from_degE7(msg.lat, msg.lon)
         view.fitness = msg.fitness
@@ -212,6 +217,9 @@ class FleetView(Microservice):
         if view is None:
             return
         time_s = self._clock(view, msg.time_boot_ms, now_s)
+        if not math.isfinite(msg.heading_offset):
+            self.dropped_readings += 1
+            return
         port, starboard = bool(msg.port_alert), bool(msg.starboard_alert)
         changed = (port, starboard) != (view.port_alert, view.starboard_alert)
         view.port_alert, view.starboard_alert = port, starboard
