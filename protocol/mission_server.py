@@ -168,7 +168,9 @@ class MissionServer(Microservice):
         self._finished: _Finished | None = None
         self._next_current_s: float | None = 0.0 if current_interval_s else None
         #: Counters for tests and logs.
-        self.stats = {"requests_resent": 0, "commits": 0, "uploads_failed": 0}
+        #: ``items_rejected``: items the rules refused (a NaN or infinite position among
+        #: them), each failing its upload, so none reaches the vehicle's controller.
+        self.stats = {"requests_resent": 0, "commits": 0, "uploads_failed": 0, "items_rejected": 0}
 
     # -- what the vehicle reads -------------------------------------------------------
     @property
@@ -339,6 +341,7 @@ class MissionServer(Microservice):
             return
         result = self.rules.check(item)
         if result != mavlink.MAV_MISSION_ACCEPTED:
+            self.stats["items_rejected"] += 1
             self._fail_upload(result, tell_peer=True)
             return
         up.items.append(item)

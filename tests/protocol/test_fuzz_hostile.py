@@ -27,20 +27,22 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_fuzz_mission import valid_frame
+from test_fuzz_mission import mission_messages, valid_frame
+from test_mission_harness import make_items
 
 from gcs.fleet_view import SensorReading
 from gcs.station import GroundStation
 from protocol.codec import Codec
-from protocol.dialect_module import mavlink
+from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.mission_file import Mission, load_mission
 from protocol.mission_items import ItemRules
+from protocol.params import float32
 from simfleet.fleet_host import FleetHost
 from simfleet.vehicle import MavlinkVehicle
 from tests.fleet_process import NEAR_TARGET_MISSION
 
 m = mavlink
-EXAMPLES = int(os.environ.get("HOSTILE_FUZZ_EXAMPLES", "25"))
+EXAMPLES = int(os.environ.get("HOSTILE_FUZZ_EXAMPLES", "250"))
 FUZZ = settings(
     max_examples=EXAMPLES,
     deadline=None,
@@ -190,6 +192,25 @@ def check_vehicle(vehicle: MavlinkVehicle) -> None:
     assert all(map(math.isfinite, (state.north_m, state.east_m, state.down_m)))
 
 
+def feed_and_check(host: FleetHost, vehicle: MavlinkVehicle, frame: bytes) -> None:
+    """Feed one frame, check the laws, step the vehicle and check it again."""
+    items = vehicle.mission.items
+    values = {p.name: p.value for p in vehicle.params}
+    vehicle.receive_datagram(frame, STATION_ADDR, host.time_s)
+    out = vehicle.datagrams_to_send(host.time_s)
+    if vehicle.mission.items != items:
+        assert accepted_acks(out), "the mission changed without an ACCEPTED ACK"
+    named = param_sets(frame)
+    for p in vehicle.params:
+        if p.value != values[p.name]:
+            assert p.name in named, f"{p.name} changed without a PARAM_SET"
+            assert math.isfinite(p.value) and p.min_value <= p.value <= p.max_value
+    host.advance_to(host.time_s + host.control_dt_s)
+    vehicle.handle_timer(host.time_s)
+    vehicle.datagrams_to_send(host.time_s)
+    check_vehicle(vehicle)
+
+
 @FUZZ
 @given(data=st.data())
 def test_hostile_frames_never_raise_and_change_the_vehicle_only_through_valid_transfers(
@@ -197,26 +218,61 @@ def test_hostile_frames_never_raise_and_change_the_vehicle_only_through_valid_tr
 ) -> None:
     host = FleetHost(mission, 1)
     vehicle = host.vehicles[0]
-    frames = data.draw(hostile_frames(PROTOCOL_IDS, [STATION_IDS, (245, 190), (1, 1)]))
-    dt = host.control_dt_s
+    for frame in data.draw(hostile_frames(PROTOCOL_IDS, [STATION_IDS, (245, 190), (1, 1)])):
+        feed_and_check(host, vehicle, frame)
+
+
+@st.composite
+def param_sets_of(draw: st.DrawFn, names: list[str]) -> list[MAVLinkMessage]:
+    """PARAM_SETs of the vehicle's own parameters (and unknown ones) with extreme values."""
+    out = []
+    for _ in range(draw(st.integers(1, 10))):
+        name = draw(st.sampled_from(names) | st.sampled_from(_STRINGS))
+        value = draw(field_value("float", "param_value", 0))
+        ptype = draw(st.sampled_from([m.MAV_PARAM_TYPE_REAL32, m.MAV_PARAM_TYPE_INT32, 0, 200]))
+        out.append(m.MAVLink_param_set_message(1, 1, name, value, ptype))
+    return out
+
+
+@FUZZ
+@given(data=st.data())
+def test_random_mission_and_parameter_sequences_change_the_vehicle_only_when_complete(
+    mission: Mission, data: st.DataObject
+) -> None:
+    host = FleetHost(mission, 1)
+    vehicle = host.vehicles[0]
+    names = [p.name.encode() for p in vehicle.params]
+    msgs = data.draw(mission_messages())
+    for param_set in data.draw(param_sets_of(names)):
+        msgs.insert(data.draw(st.integers(0, len(msgs))), param_set)
+    for msg in msgs:
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.get_type() == "PARAM_SET":
+            sender = STATION_IDS
+        feed_and_check(host, vehicle, Codec(*sender).encode(msg))
+
+
+def test_a_complete_upload_and_a_param_set_in_range_do_change_the_vehicle(
+    mission: Mission,
+) -> None:
+    # The laws above are not vacuous: what they allow does happen, checked the same way.
+    host = FleetHost(mission, 1)
+    vehicle = host.vehicles[0]
+    station = Codec(*STATION_IDS)
+    items = make_items(3)
+    frames = [station.encode(m.MAVLink_mission_count_message(1, 1, 3, 0))]
+    frames += [station.encode(item.to_message(1, 1)) for item in items]
+    param = next(p for p in vehicle.params if not p.is_int and p.min_value < p.max_value)
+    value = float32((param.min_value + param.max_value) / 2)
+    frames.append(
+        station.encode(
+            m.MAVLink_param_set_message(1, 1, param.name.encode(), value, param.param_type)
+        )
+    )
     for frame in frames:
-        items = vehicle.mission.items
-        values = {p.name: p.value for p in vehicle.params}
-        vehicle.receive_datagram(frame, STATION_ADDR, host.time_s)
-        out = vehicle.datagrams_to_send(host.time_s)
-        if vehicle.mission.items != items:
-            assert accepted_acks(out), "the mission changed without an ACCEPTED ACK"
-        named = param_sets(frame)
-        for p in vehicle.params:
-            if p.value != values[p.name] and not (
-                isinstance(p.value, float) and math.isnan(p.value)
-            ):
-                assert p.name in named, f"{p.name} changed without a PARAM_SET"
-                assert math.isfinite(p.value) and p.min_value <= p.value <= p.max_value
-        host.advance_to(host.time_s + dt)
-        vehicle.handle_timer(host.time_s)
-        vehicle.datagrams_to_send(host.time_s)
-        check_vehicle(vehicle)
+        feed_and_check(host, vehicle, frame)
+    assert vehicle.mission.items == tuple(items)
+    assert vehicle.params[param.name] == value
 
 
 # -- the station -------------------------------------------------------------------------

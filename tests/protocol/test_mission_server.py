@@ -254,6 +254,35 @@ def test_an_upload_no_item_of_which_came_gives_way_to_another_gcs() -> None:
     assert server.items == tuple(items)
 
 
+@pytest.mark.parametrize("field", ["z", "param1", "param2", "x"])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_an_item_with_a_non_finite_position_or_parameter_is_rejected_and_counted(
+    field: str, value: float
+) -> None:
+    server = with_mission(2)
+    old = server.items
+    bad = make_items(2)[1].to_message(1, 1)
+    if field == "x":
+        # A legacy float item: its latitude in degrees.
+        bad = gcs(
+            mavlink.MAVLink_mission_item_message(
+                1, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_CMD_NAV_WAYPOINT,
+                0, 1, 0, 0, 0, 0, value, -4.2882, 100.0, 0,
+            )
+        )  # fmt: skip
+    else:
+        setattr(bad, field, value)
+        bad = gcs(bad)
+    server.handle_message(count(2), 0.0)
+    server.handle_message(item(make_items(2)[0]), 0.1)
+    server.take_messages()
+    server.handle_message(bad, 0.2)
+    (ack,) = of_type(server.take_messages(), "MISSION_ACK")
+    assert ack.type != mavlink.MAV_MISSION_ACCEPTED
+    assert server.items == old
+    assert server.stats["items_rejected"] == 1
+
+
 def test_a_download_or_clear_by_the_uploading_gcs_ends_its_upload() -> None:
     server = with_mission(2)
     old = server.items
