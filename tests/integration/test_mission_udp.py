@@ -120,15 +120,30 @@ def test_a_second_gcs_is_denied_while_the_first_uploads_over_udp() -> None:
         vehicle = Node(1, 1, [server])
         second = Gcs(246)
         async with await UdpEndpoint.open(vehicle, LOOPBACK, 0) as v_end:
-            # The first GCS announces a mission and then says nothing more.
+            # The first GCS announces a mission, sends its first item and then says
+            # nothing more (an opening with no item yet would give way: see
+            # test_mission_server's an_upload_no_item_of_which_came_gives_way...).
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as first:
                 first.bind((LOOPBACK, 0))
+                first.setblocking(False)
+                codec = Codec(245, 190)
                 count = mavlink.MAVLink_mission_count_message(1, 1, 5, 0)
-                first.sendto(Codec(245, 190).encode(count), v_end.local_address)
+                first.sendto(codec.encode(count), v_end.local_address)
+                first.sendto(codec.encode(waypoints(5)[0].to_message(1, 1)), v_end.local_address)
                 deadline = time.monotonic() + 5.0
-                while not server.uploading:
-                    assert time.monotonic() < deadline, "the vehicle never saw the count"
-                    await asyncio.sleep(0.01)
+                asked: list[int] = []
+                while 1 not in asked:  # the vehicle took item 0 and asks for item 1
+                    assert time.monotonic() < deadline, "the vehicle never took item 0"
+                    try:
+                        reply = first.recv(300)
+                    except BlockingIOError:
+                        await asyncio.sleep(0.01)
+                        continue
+                    asked += [
+                        msg.seq
+                        for msg in Codec(0, 0).decode_datagram(reply)
+                        if msg.get_type() == "MISSION_REQUEST_INT"
+                    ]
                 async with await UdpEndpoint.open(
                     second.node, LOOPBACK, 0, outputs=[v_end.local_address]
                 ) as b:
