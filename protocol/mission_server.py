@@ -12,7 +12,10 @@ ahead of the expected one is dropped and the expected one requested again.
 The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
 gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED.
 While one GCS (system id, component id) uploads, every other one gets DENIED
-for uploads, downloads and clears; the uploading GCS itself may restart with
+for uploads, downloads and clears, except that an upload no item of which has
+come yet gives way to another GCS's ``MISSION_COUNT`` (the server holds one
+transfer: a flood of openings from spoofed senders that never send an item
+cannot keep the real station out); the uploading GCS itself may restart with
 a new ``MISSION_COUNT`` (any count, the same too: the upload starts again at
 item 0, so two plans are never mixed), and a download or clear it starts
 ends its upload.
@@ -165,7 +168,9 @@ class MissionServer(Microservice):
         self._finished: _Finished | None = None
         self._next_current_s: float | None = 0.0 if current_interval_s else None
         #: Counters for tests and logs.
-        self.stats = {"requests_resent": 0, "commits": 0, "uploads_failed": 0}
+        #: ``items_rejected``: items the rules refused (a NaN or infinite position among
+        #: them), each failing its upload, so none reaches the vehicle's controller.
+        self.stats = {"requests_resent": 0, "commits": 0, "uploads_failed": 0, "items_rejected": 0}
 
     # -- what the vehicle reads -------------------------------------------------------
     @property
@@ -279,7 +284,7 @@ class MissionServer(Microservice):
         count = int(msg.count)
         up = self._upload
         if up is not None:
-            if peer != up.peer:
+            if peer != up.peer and up.items:
                 self._ack(peer, mavlink.MAV_MISSION_DENIED)
                 return
             # The same GCS sent MISSION_COUNT again: it restarts, perhaps with another
@@ -336,6 +341,7 @@ class MissionServer(Microservice):
             return
         result = self.rules.check(item)
         if result != mavlink.MAV_MISSION_ACCEPTED:
+            self.stats["items_rejected"] += 1
             self._fail_upload(result, tell_peer=True)
             return
         up.items.append(item)
