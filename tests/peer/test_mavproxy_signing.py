@@ -16,7 +16,7 @@ PASSPHRASE = "correct-horse-battery-staple"  # MAVProxy takes one word
 
 
 @pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
-def test_mavproxy_with_the_passphrase_reads_parameters_and_uploads_a_mission(
+def test_mavproxy_with_the_passphrase_reads_parameters_and_uploads_a_mission_flown(
     tmp_path: Path,
 ) -> None:
     key_file = tmp_path / "fleet.key"
@@ -35,7 +35,10 @@ def test_mavproxy_with_the_passphrase_reads_parameters_and_uploads_a_mission(
             at = mav.command("param fetch")
             mav.expect(r"Received \d+ parameters", at, timeout_s=15.0)
             at = mav.command(f"wp load {wp_file}")
-            mav.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", at)
+            acked = at + len(mav.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", at))
+            # The vehicle flies it: MAVProxy's wp module says each new current item
+            # (MISSION_CURRENT), as the vehicle passes item 0 and goes on.
+            mav.expect(r"^(\S+> )?waypoint [1-9]", acked, timeout_s=60.0)
             at = mav.command("wp list")
             listed = mav.expect(r"Saved \d+ waypoints to", at)
             rows = [line for line in listed if re.match(r"^(\S+> )?16 3 ", line)]
