@@ -15,6 +15,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -99,27 +101,27 @@ def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: P
     gcs_port = free_udp_port()
     out = f"{LOOPBACK}:{gcs_port}"
     mission = ROOT / "missions" / "paper.yaml"
-    serve = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "serve", "--mission", str(mission),
-         "--listen", out, "--out", str(tmp_path), "--wait-s", "30"],
-        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
-    main = lone = None
-    try:
-        main = FleetProcess.start(mission, ids=[1, 2, 3], speedup=SPEEDUP, outs=[out])
-        lone = FleetProcess.start(mission, ids=[4], speedup=SPEEDUP, outs=[out])
+    with (
+        started_gcs(
+            [
+                "serve",
+                "--mission",
+                str(mission),
+                "--listen",
+                out,
+                "--out",
+                str(tmp_path),
+                "--wait-s",
+                "30",
+            ]
+        ) as serve,  # fmt: skip
+        FleetProcess.start(mission, ids=[1, 2, 3], speedup=SPEEDUP, outs=[out]),
+        FleetProcess.start(mission, ids=[4], speedup=SPEEDUP, outs=[out]) as lone,
+    ):
         # Let the search run (about 60 s of mission time), then stop vehicle 4 for good.
         time.sleep(60.0 / SPEEDUP + 4.0)
         assert lone.stop(signal.SIGTERM) == 0
         _, stderr = serve.communicate(timeout=240)
-    finally:
-        for fleet in (main, lone):
-            if fleet is not None:
-                fleet.close()
-        if serve.poll() is None:
-            serve.kill()
-            serve.wait()
     assert serve.returncode == 0, stderr[-2000:]
     report = load(tmp_path, "report.json")
     assert report["complete"], report
@@ -156,12 +158,20 @@ def test_bad_numbers_on_the_command_line_are_one_line_exit_2(
     assert line.startswith(f"gcs: {option}: ")
 
 
-def start_gcs(args: list[str]) -> subprocess.Popen[str]:
-    return subprocess.Popen(
+@contextmanager
+def started_gcs(args: list[str]) -> Iterator[subprocess.Popen[str]]:
+    """``python -m gcs ARGS`` with its output piped; killed at exit if still running."""
+    proc = subprocess.Popen(
         [sys.executable, "-m", "gcs", *args],
         cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True,
     )  # fmt: skip
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def fleet_child(gcs: subprocess.Popen[str], timeout_s: float = 30.0) -> int:
@@ -196,14 +206,11 @@ def test_gcs_run_refuses_what_the_vehicles_cannot_take_in_one_line(
 
 
 def test_gcs_run_notices_a_fleet_that_died_at_start(tmp_path: Path) -> None:
-    gcs = start_gcs(["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"])
-    try:
+    with started_gcs(
+        ["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"]
+    ) as gcs:
         os.kill(fleet_child(gcs), signal.SIGKILL)
         _, stderr = gcs.communicate(timeout=120)
-    finally:
-        if gcs.poll() is None:
-            gcs.kill()
-            gcs.wait()
     assert gcs.returncode == 1, stderr[-2000:]
     assert "Traceback" not in stderr
     assert last_line(stderr) == (
@@ -212,8 +219,9 @@ def test_gcs_run_notices_a_fleet_that_died_at_start(tmp_path: Path) -> None:
 
 
 def test_gcs_run_whose_fleet_dies_mid_search_writes_what_it_knows(tmp_path: Path) -> None:
-    gcs = start_gcs(["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"])
-    try:
+    with started_gcs(
+        ["run", "missions/paper.yaml", "--out", str(tmp_path), "--speedup", "30"]
+    ) as gcs:
         child = fleet_child(gcs)
         assert gcs.stderr is not None
         for line in gcs.stderr:
@@ -221,10 +229,6 @@ def test_gcs_run_whose_fleet_dies_mid_search_writes_what_it_knows(tmp_path: Path
                 break
         os.kill(child, signal.SIGKILL)
         stdout, stderr = gcs.communicate(timeout=120)
-    finally:
-        if gcs.poll() is None:
-            gcs.kill()
-            gcs.wait()
     assert gcs.returncode == 1, stderr[-2000:]
     assert "Traceback" not in stderr
     assert "the run ended early (fleet exited)" in last_line(stderr)
@@ -241,25 +245,28 @@ def test_gcs_serve_writes_report_and_paths_when_the_whole_fleet_goes_silent(
     mission = write_mission(tmp_path)
     listen = f"{LOOPBACK}:{free_udp_port()}"
     out = tmp_path / "run"
-    serve = start_gcs(
-        ["serve", "--mission", str(mission), "--listen", listen, "--out", str(out),
-         "--wait-s", "2"]
-    )  # fmt: skip
-    fleet = None
-    try:
-        fleet = FleetProcess.start(mission, n=2, speedup=SPEEDUP, outs=[listen])
+    with (
+        started_gcs(
+            [
+                "serve",
+                "--mission",
+                str(mission),
+                "--listen",
+                listen,
+                "--out",
+                str(out),
+                "--wait-s",
+                "2",
+            ]
+        ) as serve,  # fmt: skip
+        FleetProcess.start(mission, n=2, speedup=SPEEDUP, outs=[listen]) as fleet,
+    ):
         assert serve.stderr is not None
         for line in serve.stderr:
             if "vehicles=2/2" in line:
                 break
         assert fleet.stop() == 0
         _, stderr = serve.communicate(timeout=60)
-    finally:
-        if fleet is not None:
-            fleet.close()
-        if serve.poll() is None:
-            serve.kill()
-            serve.wait()
     assert serve.returncode == 1, stderr[-2000:]
     assert "the run ended early (fleet silent)" in last_line(stderr)
     report = load(out, "report.json")

@@ -11,7 +11,7 @@ import pytest
 
 from protocol.signing import key_from_text
 from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port, write_mission
-from tests.integration.test_gcs_run import SPEEDUP, errors_m, run_gcs
+from tests.integration.test_gcs_run import SPEEDUP, errors_m, run_gcs, started_gcs
 
 pytestmark = pytest.mark.integration
 PASSPHRASE = "correct horse battery staple"
@@ -57,22 +57,25 @@ def test_a_keyed_station_refuses_an_unkeyed_fleet_says_so_once_and_exits_1(
     mission = write_mission(tmp_path)
     listen = f"{LOOPBACK}:{free_udp_port()}"
     out = tmp_path / "run"
-    serve = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "serve", "--mission", str(mission), "--listen", listen,
-         "--out", str(out), "--wait-s", "3", "--signing-key-file", str(key_file(tmp_path))],
-        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
-    fleet = None
-    try:
-        fleet = FleetProcess.start(mission, n=2, speedup=10, outs=[listen])
+    with (
+        started_gcs(
+            [
+                "serve",
+                "--mission",
+                str(mission),
+                "--listen",
+                listen,
+                "--out",
+                str(out),
+                "--wait-s",
+                "3",
+                "--signing-key-file",
+                str(key_file(tmp_path)),
+            ]
+        ) as serve,  # fmt: skip
+        FleetProcess.start(mission, n=2, speedup=10, outs=[listen]),
+    ):
         stdout, stderr = serve.communicate(timeout=60)
-    finally:
-        if fleet is not None:
-            fleet.close()
-        if serve.poll() is None:
-            serve.kill()
-            serve.wait()
     assert serve.returncode == 1, stderr[-2000:]
     last = stderr.strip().splitlines()[-1]
     assert (
@@ -132,23 +135,23 @@ def serve_against_fleet(tmp_path: Path, serve_key: bool, fleet_key: bool) -> tup
     listen = f"{LOOPBACK}:{free_udp_port()}"
     out = tmp_path / "run"
     key = ["--signing-key-file", str(key_file(tmp_path))]
-    serve = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "serve", "--mission", str(mission), "--listen", listen,
-         "--out", str(out), *(key if serve_key else [])],
-        cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
-    fleet = None
-    try:
-        extra = key if fleet_key else []
-        fleet = FleetProcess.start(mission, n=2, speedup=10, outs=[listen], extra=extra)
+    extra = key if fleet_key else []
+    with (
+        started_gcs(
+            [
+                "serve",
+                "--mission",
+                str(mission),
+                "--listen",
+                listen,
+                "--out",
+                str(out),
+                *(key if serve_key else []),
+            ]
+        ) as serve,  # fmt: skip
+        FleetProcess.start(mission, n=2, speedup=10, outs=[listen], extra=extra),
+    ):
         _, stderr = serve.communicate(timeout=120)
-    finally:
-        if fleet is not None:
-            fleet.close()
-        if serve.poll() is None:
-            serve.kill()
-            serve.wait()
     return serve.returncode, stderr, out
 
 
