@@ -24,6 +24,7 @@ from typing import Any
 from xml.sax.saxutils import escape
 
 from gcs.dispatch import WaypointLike
+from gcs.search.config import TRIM_SPEED_MPS
 from gcs.station import GroundStation
 from protocol.dialect_module import mavlink
 
@@ -31,8 +32,6 @@ PLANS_DIR = "plans"
 
 #: QGroundControl's AltitudeMode "relative to launch" (QGroundControlQmlGlobal::AltMode).
 QGC_ALTITUDE_RELATIVE = 1
-#: Trim speed of the Puma, m/s: the cruise and hover speeds QGroundControl estimates with.
-TRIM_SPEED_MPS = 42.08
 
 
 def write_exports(out_dir: Path, station: GroundStation) -> None:

@@ -110,6 +110,11 @@ class Swarm:
     entry: PointNE
     spacing_m: float
 
+    def start_ne(self, system_id: int) -> tuple[float, float]:
+        """Where vehicle ``system_id`` (1-based) starts: the entry, then ``spacing_m``
+        apart east in id order; (north_m, east_m)."""
+        return self.entry.north_m, self.entry.east_m + (system_id - 1) * self.spacing_m
+
 
 @dataclass(frozen=True)
 class SearchSpec:
@@ -354,11 +359,7 @@ class _Reader:
             ("area", area.north_m[0], area.east_m[1]),
             ("area", area.north_m[1], area.east_m[0]),
             ("swarm.entry", swarm.entry.north_m, swarm.entry.east_m),
-            (
-                "swarm.spacing_m",
-                swarm.entry.north_m,
-                swarm.entry.east_m + (swarm.size - 1) * swarm.spacing_m,
-            ),
+            ("swarm.spacing_m", *swarm.start_ne(swarm.size)),
         ]
         for sysid, route in waypoints.items():
             points += [

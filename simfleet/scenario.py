@@ -62,8 +62,7 @@ def world_of(mission: Mission, seed: int | None = None) -> World:
 
 def start_pose(mission: Mission, sysid: int, toward_ne: tuple[float, float]) -> StartPose:
     """Vehicle ``sysid`` starts at the swarm entry, spaced east, heading toward a point."""
-    north = mission.swarm.entry.north_m
-    east = mission.swarm.entry.east_m + (sysid - 1) * mission.swarm.spacing_m
+    north, east = mission.swarm.start_ne(sysid)
     psi = math.atan2(toward_ne[1] - east, toward_ne[0] - north)
     return StartPose(north_m=north, east_m=east, altitude_m=mission.altitude_m, psi_rad=psi)
 

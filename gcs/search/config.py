@@ -10,6 +10,9 @@ from protocol.mission_file import Area, SearchSpec
 
 STRATEGIES = ("paper", "lawnmower", "random")
 
+#: The Puma's trim speed (the paper's 81.8 kt), the speed the vehicles search at, m/s.
+TRIM_SPEED_MPS = 42.08
+
 
 @dataclass(frozen=True)
 class PinpointCriterion:
