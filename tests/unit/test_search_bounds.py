@@ -11,9 +11,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gcs.fleet_view import SensorReading
+from gcs.launcher import fly_lockstep
 from gcs.search.bounds import CoverageBound, mission_bound, reachable_area_m2
-from gcs.search.config import TRIM_SPEED_MPS
-from protocol.mission_file import Area, load_plan
+from gcs.search.config import STRATEGIES, TRIM_SPEED_MPS
+from gcs.searched_ground import SearchedGround
+from protocol.mission_file import Area, load_mission, load_plan
 
 ROOT = Path(__file__).resolve().parents[2]
 SQUARE = Area((0.0, 4000.0), (0.0, 4000.0))
@@ -167,3 +170,40 @@ def test_reachable_area_grows_with_the_radius_up_to_the_area(
         >= max(reachable_area_m2(bound.area, [s], high) for s in bound.starts_ne)
         - 1e-6 * bound.area.area_m2
     )
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_no_strategy_covers_more_than_the_bound_allows(strategy: str) -> None:
+    # The paper's fleet from its entry over a 2.4 km square, for two minutes: the bound
+    # limits by reach up to about 80 s there and by the sweep rate after.
+    mission = load_mission(ROOT / "missions" / "paper-random.yaml")
+    mission = replace(
+        mission,
+        area=Area((0.0, 2400.0), (0.0, 2400.0)),
+        search=replace(mission.search, strategy=strategy, time_limit_s=120.0),
+    )
+    detection_range_m = mission.search.scan_radius_m + mission.search.target_radius_m
+    bound = mission_bound(mission, TRIM_SPEED_MPS)
+    for seed in (1, 2):
+        ground = SearchedGround(mission.area, mission.search.scan_radius_m)
+        times: list[float] = []
+
+        def mark(
+            t_s: float, event: object, ground: SearchedGround = ground, times: list[float] = times
+        ) -> None:
+            if isinstance(event, SensorReading):
+                ground.mark(event.time_s, event.north_m, event.east_m, detection_range_m)
+                times.append(event.time_s)
+
+        fly_lockstep(mission, seed=seed, on_event=mark)
+        # A cell counts once its centre is within W/2 of a reading, so all of it lies
+        # within W/2 + d of the track, d the cell's half diagonal: the counted ground is
+        # at most what the bound allows a sweep width W + 2 d. That is the raster's whole
+        # tolerance (d = 35 m here, against W = 1000 m).
+        rows, cols = ground.first_s.shape
+        half_diagonal_m = 0.5 * math.hypot(2400.0 / rows, 2400.0 / cols)
+        widened = replace(bound, sweep_width_m=bound.sweep_width_m + 2.0 * half_diagonal_m)
+        t_s = np.unique(times)
+        searched = np.array([ground.searched(t).mean() for t in t_s])
+        assert times and searched[-1] > 0.5
+        assert np.all(searched <= widened.fraction(t_s)), strategy
