@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -14,18 +15,38 @@ from protocol.mission_file import Area
 Point = tuple[float, float]
 
 
-class LawnmowerSearch:
-    """Boustrophedon lanes along north, spaced at most 2 scan radii apart across east.
+@dataclass
+class _Lane:
+    """A lane along north at ``east_m``: the points left to fly, in flying order (a lane
+    not yet started may be flown either way)."""
 
-    The lanes are spread evenly over the east extent (the outer ones one half spacing in
-    from the edges, so the scan circles tile the width). Their ends lie one acceptance
-    radius beyond the north and south edges, so a vehicle that turns as soon as it is
-    within the acceptance radius has scanned right up to the edge.
-    The area is split into contiguous strips of lanes, one strip per vehicle. Each lane
-    is flown from its end nearer the vehicle, which makes the pattern boustrophedon. A
-    vehicle whose strip is done takes the farther half of the largest strip left; lanes
-    given back (a vehicle lost or turned pinpointer) resume from where the vehicle was
-    last seen.
+    east_m: float
+    points: list[Point]
+    started: bool = False
+
+
+class LawnmowerSearch:
+    """Boustrophedon lanes along north, one sweep width apart, with lane skipping.
+
+    The sweep width W = 2 (scan radius + target radius) is the width of ground a pass
+    detects targets in (the fitness is positive once the scan circle touches the target),
+    so lanes W apart leave no target centre undetected. The lanes are spread evenly over
+    the east extent, the outer ones half a spacing in from the edges; their ends lie one
+    acceptance radius beyond the north and south edges, so a vehicle that turns as soon
+    as it is within the acceptance radius has passed the edge.
+
+    The lanes are cut into contiguous strips, one per vehicle, handed out west to east in
+    id order: the swarm starts abreast along east in id order
+    (:meth:`protocol.mission_file.Swarm.start_ne`), and for points on a line the order-
+    preserving assignment is the one of least total migration.
+
+    A vehicle flies a lane from its end nearer the vehicle. From a lane's end it goes on
+    with the nearest lane of its strip at least a turning diameter away (a U-turn to a
+    nearer lane would be tighter than the turning circle), and comes back for the lanes
+    it skipped; only when none is that far does it take the nearest. A vehicle whose
+    strip is done takes the half of the largest strip left that lies away from where its
+    owner is working. Lanes given back (a vehicle lost or turned pinpointer) resume from
+    where the vehicle was last seen, and are taken over that way.
 
     Parameters
     ----------
@@ -33,34 +54,40 @@ class LawnmowerSearch:
         The search area.
     vehicle_ids : sequence of int
         The fleet, in the order the strips are handed out (west to east).
-    scan_radius_m : float
-        Radius of the scan circle, metres; lanes are at most twice that apart.
+    lane_spacing_m : float
+        Distance between neighbouring lanes, metres (the sweep width W).
     acceptance_radius_m : float
         Waypoint acceptance radius, metres.
+    turn_radius_m : float
+        The vehicles' turning radius, metres: lanes closer than twice it are not flown
+        one after the other.
     """
 
     def __init__(
         self,
         area: Area,
         vehicle_ids: Sequence[int],
-        scan_radius_m: float,
+        lane_spacing_m: float,
         acceptance_radius_m: float,
+        turn_radius_m: float,
     ) -> None:
         self._area = area
+        self._turn_diameter_m = 2.0 * turn_radius_m
         width_m = area.east_m[1] - area.east_m[0]
-        n_lanes = max(1, math.ceil(width_m / (2.0 * scan_radius_m)))
-        lanes: list[list[Point]] = [
-            [
-                (area.north_m[0] - acceptance_radius_m, east_m),
-                (area.north_m[1] + acceptance_radius_m, east_m),
-            ]
+        n_lanes = max(1, math.ceil(width_m / lane_spacing_m - 1e-9))
+        south_m = area.north_m[0] - acceptance_radius_m
+        north_m = area.north_m[1] + acceptance_radius_m
+        lanes = [
+            _Lane(float(east_m), [(south_m, float(east_m)), (north_m, float(east_m))])
             for east_m in area.east_m[0] + (np.arange(n_lanes) + 0.5) * width_m / n_lanes
         ]
         strips = np.array_split(np.arange(n_lanes), len(vehicle_ids))
-        self._lanes: dict[int, deque[list[Point]]] = {
-            v: deque(lanes[i] for i in strip) for v, strip in zip(vehicle_ids, strips, strict=True)
+        self._lanes: dict[int, list[_Lane]] = {
+            v: [lanes[i] for i in strip] for v, strip in zip(vehicle_ids, strips, strict=True)
         }
         self._current: dict[int, deque[Point]] = {v: deque() for v in vehicle_ids}
+        # The lane each vehicle flew last (its east), to pick a next lane it can turn into.
+        self._last_east_m: dict[int, float] = {}
 
     def next_point(
         self, vehicle_id: int, from_north_m: float, from_east_m: float
@@ -68,25 +95,38 @@ class LawnmowerSearch:
         """The next lane point, or None when every lane has been handed out."""
         current = self._current.setdefault(vehicle_id, deque())
         if not current:
-            lane = self._take_lane(vehicle_id)
+            lane = self._take_lane(vehicle_id, from_east_m)
             if lane is None:
                 return None
             start = (from_north_m, from_east_m)
-            if math.dist(start, lane[-1]) < math.dist(start, lane[0]):
-                lane = lane[::-1]
-            current.extend(lane)
+            points = lane.points
+            if not lane.started and math.dist(start, points[-1]) < math.dist(start, points[0]):
+                points = points[::-1]
+            current.extend(points)
+            self._last_east_m[vehicle_id] = lane.east_m
         return current.popleft()
 
-    def _take_lane(self, vehicle_id: int) -> list[Point] | None:
-        own = self._lanes.setdefault(vehicle_id, deque())
+    def _take_lane(self, vehicle_id: int, from_east_m: float) -> _Lane | None:
+        own = self._lanes.setdefault(vehicle_id, [])
         if not own:
-            donor = max(self._lanes.values(), key=len)
+            donor_id = max(self._lanes, key=lambda v: len(self._lanes[v]))
+            donor = self._lanes[donor_id]
             if not donor:
                 return None
-            # The farther half of a strip lies away from where its owner is working.
+            # The half away from where the donor works (or was last working).
+            at_m = self._last_east_m.get(donor_id, donor[0].east_m)
+            donor.sort(key=lambda lane: abs(lane.east_m - at_m))
             for _ in range(math.ceil(len(donor) / 2)):
-                own.appendleft(donor.pop())
-        return own.popleft()
+                own.append(donor.pop())
+        if vehicle_id in self._last_east_m:
+            at_m = self._last_east_m[vehicle_id]
+            wide = [lane for lane in own if abs(lane.east_m - at_m) >= self._turn_diameter_m]
+            choice = min(wide or own, key=lambda lane: abs(lane.east_m - at_m))
+        else:
+            # The first lane: the nearest, where the vehicle comes from.
+            choice = min(own, key=lambda lane: abs(lane.east_m - from_east_m))
+        own.remove(choice)
+        return choice
 
     def release(
         self,
@@ -94,13 +134,14 @@ class LawnmowerSearch:
         points: Sequence[tuple[float, float]],
         last_position: tuple[float, float] | None,
     ) -> None:
-        """Put the unflown rest of the vehicle's lane back at the head of its strip."""
+        """Put the unflown rest of the vehicle's lane back into its strip."""
         rest = [*points, *self._current.pop(vehicle_id, deque())]
         if not rest:
             return
         if last_position is not None and self._area.contains(*last_position):
             rest.insert(0, last_position)
-        self._lanes.setdefault(vehicle_id, deque()).appendleft(rest)
+        east_m = self._last_east_m.get(vehicle_id, rest[-1][1])
+        self._lanes.setdefault(vehicle_id, []).append(_Lane(east_m, rest, started=True))
 
     def exhausted(self) -> bool:
         """Whether every lane has been handed out."""

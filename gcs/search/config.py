@@ -12,6 +12,10 @@ STRATEGIES = ("paper", "lawnmower", "random")
 
 #: The Puma's trim speed (the paper's 81.8 kt), the speed the vehicles search at, m/s.
 TRIM_SPEED_MPS = 42.08
+#: The vehicles' turning radius at trim, metres: 42.08 m/s at the heading filter's
+#: 0.07 rad/s turn-rate limit (601 m), widened 20 % for the filter's lag, as the vehicle's
+#: own reachability check assumes (721 m).
+TURN_RADIUS_M = 1.2 * TRIM_SPEED_MPS / 0.07
 
 
 @dataclass(frozen=True)
@@ -122,6 +126,11 @@ class SearchConfig:
             raise ValueError(f"bits_per_axis must be in 1..8, got {self.bits_per_axis}")
         if self.pinpointers < 1:
             raise ValueError(f"pinpointers must be >= 1, got {self.pinpointers}")
+
+    @property
+    def sweep_width_m(self) -> float:
+        """W = 2 (scan radius + target radius): the width of ground a pass detects in, m."""
+        return 2.0 * self.detection_range_m
 
     @property
     def detection_range_m(self) -> float:

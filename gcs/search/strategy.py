@@ -24,7 +24,7 @@ import numpy as np
 
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
-from gcs.search.config import SearchConfig
+from gcs.search.config import TURN_RADIUS_M, SearchConfig
 from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
@@ -615,7 +615,11 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
         )
     elif config.strategy == "lawnmower":
         pattern = LawnmowerSearch(
-            config.area, config.vehicle_ids, config.scan_radius_m, config.acceptance_radius_m
+            config.area,
+            config.vehicle_ids,
+            config.sweep_width_m,
+            config.acceptance_radius_m,
+            TURN_RADIUS_M,
         )
     else:
         pattern = RandomSearch(config.area, coverage, rng)

@@ -8,6 +8,7 @@ list, pinpointing and the baselines through the same interface the ground statio
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Sequence
@@ -17,7 +18,9 @@ import pytest
 
 from gcs.run_log import event_record
 from gcs.search import SearchConfig, SearchStrategy, make_strategy
+from gcs.search.baselines import LawnmowerSearch
 from gcs.search.chromosome import ChromosomeGrid
+from gcs.search.config import TURN_RADIUS_M
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
 from gcs.search.records import Detection, Pinpointed, RoleChange
 from geometry.circles import fitness
@@ -315,26 +318,69 @@ def test_a_vehicle_found_again_searches() -> None:
 # --- baselines ------------------------------------------------------------------------
 
 
-def test_lawnmower_covers_the_area_with_lanes_two_scan_radii_apart() -> None:
-    f = fleet("lawnmower", targets=())
-    plan = f.strategy.next_waypoints(1, 0.0, 3)
-    assert [w.why for w in plan] == ["migrate", "search", "search"]
-    assert plan[1].east_m == plan[2].east_m == 250.0
-    f.run_until(f.strategy.done, 3600.0)
-    # Measured: about 0.90; what is missed are slivers where a vehicle turning inside the
-    # acceptance radius starts its next lane up to 200 m off the lane line, and the
-    # stretches of lane skipped on a detour around a conflict (0.91 without those).
-    assert f.strategy.coverage_fraction() > 0.88
+def _fly_lanes(f: PointMassFleet, until_s: float, lose: dict[float, int] | None = None):
+    """Fly until every lane end handed out has been reached; the lanes and who reached
+    each end (vehicle, time), keyed by (north_m, east_m)."""
+    reached: dict[tuple[float, float], tuple[int, float]] = {}
+    planned: set[tuple[float, float]] = set()
+    lose = dict(lose or {})
+    while f.now_s < until_s:
+        for at_s in [t for t in lose if t <= f.now_s]:
+            f.lose(lose.pop(at_s))
+        searching = False
+        for v, p in f.position.items():
+            for w in f.strategy.next_waypoints(v, f.now_s, 2):
+                if w.why == "search":
+                    planned.add((w.north_m, w.east_m))
+                    searching = True
+            for end in planned - reached.keys():
+                if math.dist(end, p) <= 200.0:
+                    reached[end] = (v, f.now_s)
+        # Done once no plan holds a lane point (the lanes are all handed out) and every
+        # lane end handed out has been reached.
+        if not searching and not lose and planned <= reached.keys():
+            break
+        f.step()
+    return planned, reached
 
 
-def test_lawnmower_lanes_of_a_lost_vehicle_are_flown_by_the_others() -> None:
+def test_lawnmower_lanes_are_one_sweep_width_apart_and_every_lane_is_flown() -> None:
     f = fleet("lawnmower", targets=())
-    f.run_until(lambda: f.now_s > 60.0, 100.0)
-    f.lose(1)
-    f.run_until(f.strategy.done, 3600.0)
-    assert f.strategy.done()
-    # Vehicle 1's strip is the westernmost kilometre; it is scanned all the same.
-    assert f.strategy.coverage_fraction() > 0.85
+    planned, reached = _fly_lanes(f, 1200.0)
+    # W = 2 (scan 250 m + target 250 m): four lanes over 4 km, the outer ones W/2 in,
+    # each end one acceptance radius beyond the edge.
+    lanes = sorted({east for _, east in planned})
+    assert lanes == [500.0, 1500.0, 2500.0, 3500.0]
+    assert {north for north, _ in planned} == {-200.0, 4200.0}
+    assert planned == reached.keys()
+    # One lane per vehicle, each flown by the vehicle whose strip it is (west to east).
+    assert {east: reached[(4200.0, east)][0] for east in lanes} == dict(
+        zip(lanes, (1, 2, 3, 4), strict=True)
+    )
+
+
+def test_lawnmower_skips_a_lane_a_u_turn_cannot_reach_and_comes_back_for_it() -> None:
+    wide = Area(north_m=(0.0, 3000.0), east_m=(0.0, 6000.0))
+    mower = LawnmowerSearch(wide, (1,), 1000.0, 200.0, TURN_RADIUS_M)
+    at = (-500.0, 0.0)
+    lanes = []
+    while (point := mower.next_point(1, *at)) is not None:
+        if point[1] != at[1]:
+            lanes.append(point[1])
+        at = point
+    # Six lanes 1000 m apart, a turning diameter of 1442 m: never to the next lane over
+    # (a U-turn tighter than the turning circle); the skipped ones on the way back.
+    assert lanes == [500.0, 2500.0, 4500.0, 1500.0, 3500.0, 5500.0]
+    assert all(abs(b - a) >= 2.0 * TURN_RADIUS_M for a, b in itertools.pairwise(lanes))
+
+
+def test_lawnmower_lanes_of_a_lost_vehicle_are_taken_over() -> None:
+    f = fleet("lawnmower", targets=())
+    # Vehicle 1 is lost a minute in, on its way up the westernmost lane.
+    planned, reached = _fly_lanes(f, 1200.0, lose={60.0: 1})
+    assert planned == reached.keys()
+    by, when_s = reached[(4200.0, 500.0)]
+    assert by != 1 and when_s > 60.0
 
 
 def test_random_search_covers_most_of_the_area_in_time() -> None:
