@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 
 from gcs.run_folder import write_results
 from gcs.search import SearchConfig
+from gcs.search.config import STRATEGIES
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
 from gcs.station import SIGNING_MISMATCH
 from gcs.web.live import ViewError
@@ -360,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--runs", type=int, metavar="M", help="seeded runs per strategy")
     camp.add_argument(
         "--strategies", metavar="LIST",
-        help="comma-separated: paper,lawnmower,random (default: the mission's)",
+        help=f"comma-separated, of {','.join(STRATEGIES)} (default: the mission's)",
     )  # fmt: skip
     camp.add_argument(
         "--workers", type=int, metavar="W", help="local processes (default: one per core)"
