@@ -131,6 +131,11 @@ class SwarmSearch:
         Where searching vehicles go.
     rng : numpy.random.Generator
         Seeded generator for the adaptive algorithm's mutations.
+    migration : bool
+        Whether a searcher outside the area is first sent to a migration point (fanned
+        toward the area's centre). False where the pattern's first points lead into the
+        area themselves (the lawnmower's lane starts): a migration point would take the
+        vehicle in and then back out to its lane.
     """
 
     def __init__(
@@ -140,8 +145,10 @@ class SwarmSearch:
         coverage: Coverage,
         pattern: SearchPattern,
         rng: np.random.Generator,
+        migration: bool = True,
     ) -> None:
         self._config = config
+        self._migration = migration
         self._grid = grid
         self._coverage = coverage
         self._pattern = pattern
@@ -505,7 +512,11 @@ class SwarmSearch:
         start = self._plan_end(vehicle_id)
         if self._role[vehicle_id] != SEARCH:
             return self._pinpoint_points(vehicle_id, start)
-        if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:
+        if (
+            self._migration
+            and vehicle_id not in self._entered
+            and vehicle_id not in self._migration_issued
+        ):
             self._migration_issued.add(vehicle_id)
             north_m, east_m = self._migration_point(vehicle_id, start)
             return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
@@ -623,4 +634,6 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
         )
     else:
         pattern = RandomSearch(config.area, coverage, rng)
-    return SwarmSearch(config, grid, coverage, pattern, rng)
+    return SwarmSearch(
+        config, grid, coverage, pattern, rng, migration=config.strategy != "lawnmower"
+    )

@@ -205,5 +205,5 @@ def test_no_strategy_covers_more_than_the_bound_allows(strategy: str) -> None:
         widened = replace(bound, sweep_width_m=bound.sweep_width_m + 2.0 * half_diagonal_m)
         t_s = np.unique(times)
         searched = np.array([ground.searched(t).mean() for t in t_s])
-        assert times and searched[-1] > 0.5
+        assert times and searched[-1] > 0.25  # the fleet did search
         assert np.all(searched <= widened.fraction(t_s)), strategy

@@ -346,6 +346,9 @@ def _fly_lanes(f: PointMassFleet, until_s: float, lose: dict[float, int] | None 
 
 def test_lawnmower_lanes_are_one_sweep_width_apart_and_every_lane_is_flown() -> None:
     f = fleet("lawnmower", targets=())
+    # No migration point first: the lane start leads in (a migration point took the
+    # vehicle into the area and then back out to its lane start).
+    assert [w.why for w in f.strategy.next_waypoints(1, 0.0, 2)] == ["search", "search"]
     planned, reached = _fly_lanes(f, 1200.0)
     # W = 2 (scan 250 m + target 250 m): four lanes over 4 km, the outer ones W/2 in,
     # each end one acceptance radius beyond the edge.
