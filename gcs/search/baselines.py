@@ -40,7 +40,8 @@ class LawnmowerSearch:
     (:meth:`protocol.mission_file.Swarm.start_ne`), and for points on a line the order-
     preserving assignment is the one of least total migration.
 
-    A vehicle flies a lane from its end nearer the vehicle. From a lane's end it goes on
+    A vehicle flies a lane from its end nearer the vehicle; to its first lane, coming from
+    the side, it is led in by a quarter turn of the turning radius. From a lane's end it goes on
     with the nearest lane of its strip at least a turning diameter away (a U-turn to a
     nearer lane would be tighter than the turning circle), and comes back for the lanes
     it skipped; only when none is that far does it take the nearest. A vehicle whose
@@ -95,16 +96,40 @@ class LawnmowerSearch:
         """The next lane point, or None when every lane has been handed out."""
         current = self._current.setdefault(vehicle_id, deque())
         if not current:
+            first = vehicle_id not in self._last_east_m
             lane = self._take_lane(vehicle_id, from_east_m)
             if lane is None:
                 return None
             start = (from_north_m, from_east_m)
             points = lane.points
-            if not lane.started and math.dist(start, points[-1]) < math.dist(start, points[0]):
-                points = points[::-1]
+            if not lane.started:
+                if math.dist(start, points[-1]) < math.dist(start, points[0]):
+                    points = points[::-1]
+                if first:
+                    points = self._turn_in(start, points)
             current.extend(points)
             self._last_east_m[vehicle_id] = lane.east_m
         return current.popleft()
+
+    def _turn_in(self, start: Point, points: list[Point]) -> list[Point]:
+        """A first lane's points, led in by a quarter turn for a vehicle from the side.
+
+        Flying at a lane's start from more than a turning radius to its side, a vehicle
+        overshoots the turn onto the lane by about a radius and flies much of the lane off
+        its line. Instead it heads for the point a radius to its side of the start, then
+        for the point a radius along the lane, tracing the quarter circle between them.
+        (From one lane's end to the next, the lane order keeps the U-turn wide enough.)
+        """
+        (start_n, east_m), (end_n, _) = points[0], points[-1]
+        offset_m = start[1] - east_m
+        along = math.copysign(1.0, end_n - start_n)
+        ahead = (start[0] - start_n) * along > 0.0
+        radius_m = 0.5 * self._turn_diameter_m
+        if ahead or abs(offset_m) <= radius_m:
+            return points
+        side = (start_n, east_m + math.copysign(radius_m, offset_m))
+        join = (start_n + along * radius_m, east_m)
+        return [side, join, *points[1:]]
 
     def _take_lane(self, vehicle_id: int, from_east_m: float) -> _Lane | None:
         own = self._lanes.setdefault(vehicle_id, [])

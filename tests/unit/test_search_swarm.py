@@ -377,6 +377,20 @@ def test_lawnmower_skips_a_lane_a_u_turn_cannot_reach_and_comes_back_for_it() ->
     assert all(abs(b - a) >= 2.0 * TURN_RADIUS_M for a, b in itertools.pairwise(lanes))
 
 
+def test_lawnmower_leads_a_vehicle_from_the_side_onto_its_first_lane_by_a_quarter_turn() -> None:
+    mower = LawnmowerSearch(AREA, (1, 2), 1000.0, 200.0, TURN_RADIUS_M)
+    # Vehicle 2's strip is the east half; it comes along the south edge from the west.
+    points = [mower.next_point(2, -300.0, 900.0) for _ in range(3)]
+    # A radius to its side of the lane start, then a radius up the lane, then the far end.
+    assert points == [
+        (-200.0, 2500.0 - TURN_RADIUS_M),
+        (-200.0 + TURN_RADIUS_M, 2500.0),
+        (4200.0, 2500.0),
+    ]
+    # From in line with the lane (within a radius of it), straight at the start.
+    assert mower.next_point(1, -300.0, 300.0) == (-200.0, 500.0)
+
+
 def test_lawnmower_lanes_of_a_lost_vehicle_are_taken_over() -> None:
     f = fleet("lawnmower", targets=())
     # Vehicle 1 is lost a minute in, on its way up the westernmost lane.
