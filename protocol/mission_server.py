@@ -11,6 +11,9 @@ Items come in order: a duplicate (seq already received) is dropped, an item
 ahead of the expected one is dropped and the expected one requested again.
 The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
 gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED.
+Every upload refused (NO_SPACE, DENIED to a second GCS's ``MISSION_COUNT``, an item
+rejected, the re-sends given up) also says so in a STATUSTEXT (WARNING) naming the
+result, for the operator.
 While one GCS (system id, component id) uploads, every other one gets DENIED
 for uploads, downloads and clears, except that an upload no item of which has
 come yet gives way to another GCS's ``MISSION_COUNT`` (the server holds one
@@ -285,7 +288,7 @@ class MissionServer(Microservice):
         up = self._upload
         if up is not None:
             if peer != up.peer and up.items:
-                self._ack(peer, mavlink.MAV_MISSION_DENIED)
+                self._refuse(peer, mavlink.MAV_MISSION_DENIED)
                 return
             # The same GCS sent MISSION_COUNT again: it restarts, perhaps with another
             # plan of the same length, so start again at item 0 (ArduPilot does) rather
@@ -293,7 +296,7 @@ class MissionServer(Microservice):
             # request was lost costs nothing; link duplicates never get here (Node).
             self._upload = None
         if count > self.capacity:
-            self._ack(peer, mavlink.MAV_MISSION_NO_SPACE)
+            self._refuse(peer, mavlink.MAV_MISSION_NO_SPACE)
             return
         self._finished = None
         if count == 0:
@@ -462,6 +465,13 @@ class MissionServer(Microservice):
         )
         up.deadline_s = now_s + self.item_timeout_s
 
+    def _refuse(self, peer: Peer, result: int, *, at_item: int | None = None) -> None:
+        """NACK an upload and tell the operator why (STATUSTEXT, WARNING)."""
+        self._ack(peer, result)
+        name = mavlink.enums["MAV_MISSION_RESULT"][result].name.removeprefix("MAV_MISSION_")
+        where = "" if at_item is None else f" at item {at_item}"
+        self._send_text(f"Mission refused: {name}{where}")
+
     def _ack(self, peer: Peer, result: int, mission_type: int = MISSION) -> None:
         self._send(mavlink.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
 
@@ -472,7 +482,7 @@ class MissionServer(Microservice):
         self._upload = None
         self.stats["uploads_failed"] += 1
         if tell_peer:
-            self._ack(up.peer, result)
+            self._refuse(up.peer, result, at_item=len(up.items))
         self._emit(
             UploadFailed(peer=up.peer, result=result, received=len(up.items), count=up.count)
         )

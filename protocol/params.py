@@ -145,6 +145,9 @@ class Param:
     on_change: Callable[[str, ParamValueT], None] | None = None
     description: str = ""
     index: int = field(default=-1)
+    integral: bool = False
+    """A REAL32 parameter that takes whole numbers only (an enumeration, as a float on
+    the wire so that every station shows it plainly)."""
 
     @property
     def is_int(self) -> bool:
@@ -168,8 +171,12 @@ class ParamStore:
         max_value: float | None = None,
         on_change: Callable[[str, ParamValueT], None] | None = None,
         description: str = "",
+        integral: bool = False,
     ) -> Param:
-        """Add a parameter; int types get their type's range unless narrower bounds are given."""
+        """Add a parameter; int types get their type's range unless narrower bounds are given.
+
+        ``integral`` makes a REAL32 parameter refuse values that are not whole numbers.
+        """
         if not valid_name(name):
             raise ValueError(f"param name must be 1..16 ASCII characters: {name!r}")
         if name in self._by_name:
@@ -185,7 +192,9 @@ class ParamStore:
             # What a station can send is a float32: the ends of the range are too, so
             # the declared maximum itself can be set over the wire.
             lo, hi = float32(lo), float32(hi)
-        p = Param(name, value, param_type, lo, hi, on_change, description, len(self._params))
+        p = Param(
+            name, value, param_type, lo, hi, on_change, description, len(self._params), integral
+        )
         if not self.accepts(p, value):
             raise ValueError(f"{name}: default {value!r} outside [{p.min_value}, {p.max_value}]")
         p.value = int(value) if p.is_int else float32(float(value))
@@ -213,13 +222,14 @@ class ParamStore:
 
     @staticmethod
     def accepts(p: Param, value: ParamValueT) -> bool:
-        """Whether ``value`` is valid for ``p``: finite, in range, integral for int types,
-        and for int types not a signalling NaN on the wire (see the module docstring)."""
+        """Whether ``value`` is valid for ``p``: finite, in range, integral for int types
+        (and ``integral`` REAL32 ones), and for int types not a signalling NaN on the wire
+        (see the module docstring)."""
         if isinstance(value, bool):
             value = int(value)
         if not isinstance(value, int | float) or math.isnan(value):
             return False
-        if p.is_int and (math.isinf(value) or value != int(value)):
+        if (p.is_int or p.integral) and (math.isinf(value) or value != int(value)):
             return False
         if not p.is_int:
             value = float32(float(value))  # what would be stored

@@ -99,6 +99,8 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
             # Likewise the mission server's re-request timeout is a network round trip:
             # 250 ms of simulated time at speedup 25 would be 10 ms on the wire.
             vehicle.mission.item_timeout_s *= options.speedup
+            # And FS_GCS_TIMEOUT_S counts seconds of the station's clock (its heartbeats).
+            vehicle.failsafe.time_scale = options.speedup
             await group.open(
                 vehicle,
                 options.bind_host,

@@ -1054,7 +1054,8 @@ class Fleet:
         """Change a vehicle's configuration; takes effect at the next step."""
         self._configs[vehicle] = config
         self._packed = pack_config(self._configs, self._dm.controller_dt_s)
-        self._steer_to_current(vehicle)
+        if not self._orbiting[vehicle]:  # a held vehicle (:meth:`hold`) keeps orbiting
+            self._steer_to_current(vehicle)
 
     def route(self, vehicle: int) -> tuple[tuple[Waypoint, ...], int]:
         """A vehicle's route and its current index (== len(route) once finished)."""
@@ -1077,6 +1078,29 @@ class Fleet:
     def set_current(self, vehicle: int, index: int) -> None:
         """Jump to route item `index` of the current route."""
         self.set_route(vehicle, self._routes[vehicle], index)
+
+    def hold(self, vehicle: int, north_m: float, east_m: float) -> None:
+        """Orbit (`north_m`, `east_m`), metres, keeping the route and its current item.
+
+        A vehicle far from the centre flies to it first (the orbit's vector field
+        points straight at a centre many radii away); :meth:`resume` takes the
+        route up again.
+        """
+        self._orbit(vehicle, north_m, east_m)
+
+    def resume(self, vehicle: int) -> None:
+        """Fly the route again from its current item (after :meth:`hold`).
+
+        A finished route orbits its last item, as it did when it ended; no route
+        at all orbits where the vehicle is.
+        """
+        route, index = self._routes[vehicle], self._current[vehicle]
+        if index < len(route):
+            self._steer_to_current(vehicle)
+        elif route:
+            self._orbit(vehicle, route[-1].north_m, route[-1].east_m)
+        else:
+            self._orbit(vehicle, *self._state.position_ned_m[vehicle, :2])
 
     def _orbit(self, vehicle: int, north_m: float, east_m: float) -> None:
         self._orbiting[vehicle] = True

@@ -15,6 +15,15 @@ clamped to within ``ALTITUDE_BAND_M`` of it (a MAVSDK example's 10 m would
 otherwise send a 1228 m Puma into the ground). The vehicle climbs or
 descends to an item's altitude at its climb rate (``CLIMB_RATE_MPS``), so
 what has to stay small, velocity and attitude, does.
+
+The vehicle keeps flying when its station goes quiet: :mod:`simfleet.failsafe`
+decides when the link is lost (``FS_GCS_TIMEOUT_S``), and the vehicle does
+what ``FS_GCS_ACTION`` says: keep flying its mission, orbit where it is, or
+fly back to the swarm entry point, which is where it started (its start pose
+in the swarm, also reported as HOME_POSITION), and orbit there. The next GCS
+heartbeat sends it on with its mission from the current item. It tells the
+operator by STATUSTEXT when the failsafe starts and ends and when an
+avoidance manoeuvre starts (at most one per ``AVOIDANCE_TEXT_INTERVAL_S``).
 """
 
 from __future__ import annotations
@@ -34,6 +43,14 @@ from protocol.mission_server import CurrentChanged, MissionCleared, MissionRepla
 from protocol.node import Node
 from protocol.params import ParamServer, ParamStore
 from protocol.streams import MAX_RATE_HZ, StreamScheduler
+from simfleet.failsafe import (
+    DEFAULT_TIMEOUT_S,
+    TIMEOUT_RANGE_S,
+    FailsafeAction,
+    FailsafeCleared,
+    FailsafeEntered,
+    GcsFailsafe,
+)
 from simfleet.flight_control import PidGains
 from simfleet.guidance import Waypoint
 from simfleet.sim import Fleet, Telemetry, VehicleConfig
@@ -48,6 +65,9 @@ ALTITUDE_BAND_M = 200.0
 #: torque) needs 1.9 deg of its 2.9 deg authority, leaving room for a turn;
 #: at 5 m/s every control saturates and the altitude loop diverges.
 CLIMB_RATE_RANGE_MPS = (0.5, 3.0)
+#: Vehicle-clock seconds between two STATUSTEXTs about avoidance manoeuvres starting:
+#: alerts come and go many times as vehicles pass each other in a crowded area.
+AVOIDANCE_TEXT_INTERVAL_S = 30.0
 
 #: Default telemetry rates (Hz), the fleet issue's list.
 DEFAULT_RATES_HZ: dict[int, float] = {
@@ -113,6 +133,10 @@ class _Telemetry(StreamScheduler):
             for msg in self._build_all(msg_id, now_s):
                 self._send(msg)
 
+    def send_text(self, text: str, severity: int) -> None:
+        """Send a STATUSTEXT at once: the vehicle's own notices (an avoidance manoeuvre)."""
+        self._send_text(text, severity)
+
 
 class MavlinkVehicle(Node):
     """Vehicle ``index`` of ``fleet`` as MAVLink system ``system_id`` (``index + 1``).
@@ -153,6 +177,7 @@ class MavlinkVehicle(Node):
             m.MAV_STATE_ACTIVE,
         )
         self.mission = MissionServer(system_id, 1, current_interval_s=None)
+        self.failsafe = GcsFailsafe()
         # Each stream's first message comes stream_phase (0..1) of its interval in: a host
         # staggers a big fleet so its telemetry is spread over the period.
         self.telemetry_streams = _Telemetry(self._build, phase=stream_phase)
@@ -170,6 +195,7 @@ class MavlinkVehicle(Node):
             1,
             [
                 self.heartbeat,
+                self.failsafe,
                 self.commands,
                 param_server,
                 self.mission,
@@ -178,6 +204,12 @@ class MavlinkVehicle(Node):
         )
         self._state: Telemetry = fleet.telemetry(index)
         self._alerts = (False, False)
+        self._avoiding = False
+        self._avoidance_text_s = -math.inf
+        # The swarm entry point: where the vehicle started (its slot at the mission's entry).
+        self.entry_ne_m = (self._state.north_m, self._state.east_m)
+        #: The orbit centre flown while the failsafe holds the vehicle off its mission.
+        self.held_at_ne_m: tuple[float, float] | None = None
         self._kinematics: tuple[float, Telemetry, float, float, float, int] | None = None
         origin = site.origin
         # Degrees of latitude and longitude are linear in metres from the origin
@@ -202,9 +234,21 @@ class MavlinkVehicle(Node):
             self._alerts = alerts
             self.telemetry_streams.send_now(m.MAVLINK_MSG_ID_PROXIMITY_STATE, now_s)
             self.telemetry_streams.send_now(m.MAVLINK_MSG_ID_DISTANCE_SENSOR, now_s)
-        self._apply_mission_events()
+        offset_rad = state.proximity.heading_offset_rad
+        avoiding = offset_rad != 0.0
+        if avoiding != self._avoiding:
+            self._avoiding = avoiding
+            if avoiding and now_s >= self._avoidance_text_s + AVOIDANCE_TEXT_INTERVAL_S:
+                self._avoidance_text_s = now_s
+                side = "starboard" if offset_rad > 0.0 else "port"
+                self.telemetry_streams.send_text(
+                    f"Avoiding obstacle: turning {side}", m.MAV_SEVERITY_WARNING
+                )
+        self._apply_events()
 
-    def _apply_mission_events(self) -> None:
+    def _apply_events(self) -> None:
+        if self.failsafe.has_events:
+            self._apply_failsafe_events()
         for event in self.mission.take_events():
             if isinstance(event, MissionReplaced):
                 route = [self._waypoint(item) for item in event.items]
@@ -215,11 +259,36 @@ class MavlinkVehicle(Node):
             elif isinstance(event, CurrentChanged):
                 self.fleet.set_current(self.index, event.seq)
                 self.mission.set_mission_state(m.MISSION_STATE_ACTIVE)
+            if self.held_at_ne_m is not None:
+                # A mission changed while the station is lost waits for its return.
+                self.fleet.hold(self.index, *self.held_at_ne_m)
+                self.mission.set_mission_state(m.MISSION_STATE_PAUSED)
+
+    def _apply_failsafe_events(self) -> None:
+        for event in self.failsafe.take_events():
+            if isinstance(event, FailsafeEntered):
+                self.heartbeat.system_status = m.MAV_STATE_CRITICAL
+                if event.action is FailsafeAction.ORBIT_HERE:
+                    self.held_at_ne_m = (self._state.north_m, self._state.east_m)
+                elif event.action is FailsafeAction.RETURN_TO_ENTRY:
+                    self.held_at_ne_m = self.entry_ne_m
+                if self.held_at_ne_m is not None:
+                    self.fleet.hold(self.index, *self.held_at_ne_m)
+                    self.mission.set_mission_state(m.MISSION_STATE_PAUSED)
+            elif isinstance(event, FailsafeCleared):
+                self.heartbeat.system_status = m.MAV_STATE_ACTIVE
+                if self.held_at_ne_m is not None:
+                    self.held_at_ne_m = None
+                    self.fleet.resume(self.index)
+                    route, current = self.fleet.route(self.index)
+                    self.mission.set_mission_state(
+                        m.MISSION_STATE_ACTIVE if current < len(route) else m.MISSION_STATE_COMPLETE
+                    )
 
     def receive_datagram(self, data: bytes, addr: tuple[str, int] | None, now_s: float) -> None:
         super().receive_datagram(data, addr, now_s)
         # A mission change takes effect before the next step, as on a real autopilot.
-        self._apply_mission_events()
+        self._apply_events()
 
     def _waypoint(self, item: MissionItem) -> Waypoint:
         north_m, east_m = self.site.origin.from_degE7(item.x, item.y)
@@ -268,6 +337,23 @@ class MavlinkVehicle(Node):
                 on_change=self._config_setter(change),
                 description=description,
             )
+        self.params.add(
+            "FS_GCS_TIMEOUT_S",
+            DEFAULT_TIMEOUT_S,
+            min_value=TIMEOUT_RANGE_S[0],
+            max_value=TIMEOUT_RANGE_S[1],
+            on_change=self._failsafe_timeout_setter,
+            description="seconds without a GCS heartbeat before the failsafe (0: never)",
+        )
+        self.params.add(
+            "FS_GCS_ACTION",
+            int(FailsafeAction.CONTINUE_MISSION),
+            min_value=min(FailsafeAction),
+            max_value=max(FailsafeAction),
+            on_change=self._failsafe_action_setter,
+            description="on GCS loss: 0 fly the mission, 1 orbit here, 2 back to entry",
+            integral=True,
+        )
         for name, msg_id in (
             ("SR_POSITION_HZ", m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),
             ("SR_ATTITUDE_HZ", m.MAVLINK_MSG_ID_ATTITUDE),
@@ -299,6 +385,12 @@ class MavlinkVehicle(Node):
             self.fleet.set_config(self.index, change(self.fleet.config(self.index), float(value)))
 
         return apply
+
+    def _failsafe_timeout_setter(self, _name: str, value: float) -> None:
+        self.failsafe.timeout_s = float(value)
+
+    def _failsafe_action_setter(self, _name: str, value: float) -> None:
+        self.failsafe.action = FailsafeAction(int(value))
 
     def _rate_setter(self, msg_id: int) -> Callable[[str, float], None]:
         def apply(_name: str, value: float) -> None:
@@ -411,9 +503,12 @@ class MavlinkVehicle(Node):
         )
 
     def _home(self) -> MAVLinkMessage:
-        lat, lon = self.site.origin.to_degE7(0.0, 0.0)
+        """HOME_POSITION: where the vehicle started (the entry it returns to), on the ground
+        of the mission origin (altitude 0)."""
+        north_m, east_m = self.entry_ne_m
+        lat, lon = self._to_degE7(north_m, east_m)
         return m.MAVLink_home_position_message(
-            lat, lon, 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+            lat, lon, 0, north_m, east_m, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
         )
 
 

@@ -23,6 +23,7 @@ from protocol.mission_server import (
 wire = Wire()
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+WARNING = mavlink.MAV_SEVERITY_WARNING
 
 
 def new_server(**kw: object) -> MissionServer:
@@ -225,8 +226,8 @@ def test_upload_from_a_second_gcs_during_an_upload_is_denied() -> None:
     server.take_messages()
     for msg in (count(4, other=True), item(items[1], other=True), clear_all(other=True)):
         server.handle_message(msg, 0.2)
-        (nack,) = server.take_messages()
-        assert (nack.get_type(), nack.type) == ("MISSION_ACK", mavlink.MAV_MISSION_DENIED)
+        (nack,) = of_type(server.take_messages(), "MISSION_ACK")
+        assert nack.type == mavlink.MAV_MISSION_DENIED
         assert (nack.target_system, nack.target_component) == OTHER_GCS_ID
     for msg in (request_list(other=True), request_int(0, other=True)):
         server.handle_message(msg, 0.2)
@@ -292,6 +293,35 @@ def test_a_download_or_clear_by_the_uploading_gcs_ends_its_upload() -> None:
     (reply,) = server.take_messages()
     assert (reply.get_type(), reply.count) == ("MISSION_COUNT", 2)
     assert not server.uploading and server.items == old
+
+
+def texts(msgs: list[MAVLinkMessage]) -> list[tuple[int, str]]:
+    return [(msg.severity, msg.text) for msg in of_type(msgs, "STATUSTEXT")]
+
+
+def test_every_refused_upload_is_also_told_the_operator_in_a_warning_naming_the_result() -> None:
+    server = new_server(capacity=10)
+    server.handle_message(count(11), 0.0)
+    assert texts(server.take_messages()) == [(WARNING, "Mission refused: NO_SPACE")]
+    bad = make_items(3)
+    bad[1] = MissionItem.waypoint(1, 95.0, 0.0, 100.0)  # latitude out of range
+    assert texts(upload(server, bad)) == [(WARNING, "Mission refused: INVALID_PARAM5_X at item 1")]
+    server.handle_message(count(2), 1.0)
+    server.handle_message(item(make_items(2)[0]), 1.0)
+    server.handle_message(count(4, other=True), 1.1)
+    assert texts(server.take_messages()) == [(WARNING, "Mission refused: DENIED")]
+    while (deadline := server.get_timer()) is not None:
+        server.handle_timer(deadline)
+    assert texts(server.take_messages()) == [
+        (WARNING, "Mission refused: OPERATION_CANCELLED at item 1")
+    ]
+    # An accepted upload, a GCS cancelling its own, a download: no text.
+    assert texts(upload(server, make_items(2))) == []
+    server.handle_message(count(2), 2.0)
+    server.handle_message(gcs_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED), 2.1)
+    server.handle_message(request_list(), 2.2)
+    server.handle_message(request_int(7), 2.3)
+    assert texts(server.take_messages()) == []
 
 
 def test_upload_of_too_many_items_gets_no_space() -> None:

@@ -112,12 +112,20 @@ data_stream_request = st.tuples(
 )
 
 
+#: A vehicle parameter: name, lowest and highest value, whether whole numbers only.
+Declared = tuple[str, float, float, bool]
+
+
 @st.composite
-def settings_of(draw: st.DrawFn, vehicle_params: list[tuple[str, float, float]]) -> list:
-    """Some parameters, each set to a value in its declared range (its ends included)."""
+def settings_of(draw: st.DrawFn, vehicle_params: list[Declared]) -> list:
+    """Some parameters, each set to a value in its declared range (its ends included),
+    a whole number for an integral one."""
     chosen = draw(st.lists(st.sampled_from(vehicle_params), min_size=1, max_size=4, unique=True))
     out = []
-    for name, low, high in chosen:
+    for name, low, high, integral in chosen:
+        if integral:
+            out.append((name, float(draw(st.integers(int(low), int(high))))))
+            continue
         # What a PARAM_SET can carry: float32 values, the ends of the range included.
         value = draw(
             st.one_of(st.sampled_from([low, high]), st.floats(low, high))
@@ -128,21 +136,21 @@ def settings_of(draw: st.DrawFn, vehicle_params: list[tuple[str, float, float]])
     return out
 
 
-def _declared(mission: Mission) -> list[tuple[str, float, float]]:
+def _declared(mission: Mission) -> list[Declared]:
     vehicle = FleetHost(mission, 1).vehicles[0]
-    return [(p.name, p.min_value, p.max_value) for p in vehicle.params]
+    return [(p.name, p.min_value, p.max_value, p.integral) for p in vehicle.params]
 
 
 @pytest.fixture(scope="module")
-def declared(mission: Mission) -> list[tuple[str, float, float]]:
+def declared(mission: Mission) -> list[Declared]:
     return _declared(mission)
 
 
-def test_every_parameter_is_covered(declared: list[tuple[str, float, float]]) -> None:
-    assert {"PRX_RANGE_M", "SR_POSITION_HZ", "PID_YAW_KP", "WP_RADIUS_M"} <= {
-        name for name, _, _ in declared
+def test_every_parameter_is_covered(declared: list[Declared]) -> None:
+    assert {"PRX_RANGE_M", "SR_POSITION_HZ", "PID_YAW_KP", "WP_RADIUS_M", "FS_GCS_ACTION"} <= {
+        name for name, _, _, _ in declared
     }
-    assert all(math.isfinite(low) and math.isfinite(high) for _, low, high in declared)
+    assert all(math.isfinite(low) and math.isfinite(high) for _, low, high, _ in declared)
 
 
 @settings(
@@ -152,7 +160,7 @@ def test_every_parameter_is_covered(declared: list[tuple[str, float, float]]) ->
 )
 @given(data=st.data())
 def test_whatever_a_station_sets_in_range_every_message_encodes_and_the_vehicle_heartbeats(
-    mission: Mission, declared: list[tuple[str, float, float]], data: st.DataObject
+    mission: Mission, declared: list[Declared], data: st.DataObject
 ) -> None:
     rig = Rig(mission)
     rig.run_to(1.0)
