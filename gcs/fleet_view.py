@@ -14,6 +14,10 @@ is stamped before that reading. A clock that runs backwards by more than
 :data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
 on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
 time never freezes or runs back.
+
+Every STATUSTEXT a vehicle sends (its failsafe, a refused upload, an avoidance
+manoeuvre) is a :class:`StatusText` event, stamped with the vehicle's clock; a
+long text sent in chunks arrives as one event per chunk.
 """
 
 from __future__ import annotations
@@ -86,6 +90,31 @@ class WaypointReached:
     system_id: int
     seq: int
     time_s: float
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """A vehicle told the operator something (STATUSTEXT).
+
+    Parameters
+    ----------
+    system_id : int
+        The vehicle.
+    time_s : float
+        Mission time when it came (the vehicle's newest timestamp), seconds.
+    severity : int
+        MAV_SEVERITY: 0 emergency .. 4 warning, 5 notice, 6 info, 7 debug.
+    severity_name : str
+        The same without its prefix: ``EMERGENCY`` .. ``DEBUG``.
+    text : str
+        The text (up to 50 characters).
+    """
+
+    system_id: int
+    time_s: float
+    severity: int
+    severity_name: str
+    text: str
 
 
 @dataclass(frozen=True)
@@ -234,6 +263,20 @@ class FleetView(Microservice):
                     view.heading_offset_deg,
                 )
             )
+
+    def handle_statustext(self, msg: MAVLinkMessage, now_s: float) -> None:
+        view = self._known(msg, now_s)
+        if view is None:
+            return
+        text = msg.text
+        if isinstance(text, bytes | bytearray):
+            text = text.decode("ascii", "replace")
+        severity = int(msg.severity)
+        known = mavlink.enums["MAV_SEVERITY"].get(severity)
+        name = known.name.removeprefix("MAV_SEVERITY_") if known else str(severity)
+        self._emit(
+            StatusText(view.system_id, view.time_s or 0.0, severity, name, text.rstrip("\x00"))
+        )
 
     def handle_attitude(self, msg: MAVLinkMessage, now_s: float) -> None:
         self._clock_only(msg, now_s)

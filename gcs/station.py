@@ -10,6 +10,9 @@ search strategy, asks it for each vehicle's plan, and has the dispatcher
 upload what changed. Any adapter that pumps a ``Node`` runs it: the asyncio
 UDP endpoint for ``gcs serve``, the lockstep network for fast runs.
 
+Every STATUSTEXT a vehicle sends is logged as a ``StatusText`` event (vehicle,
+severity, text, mission time) and its warnings shown in the status line.
+
 Two clocks: the node's ``now_s`` (wall time over UDP, simulated time in
 lockstep) drives protocol timers and link health; mission time is the
 vehicles' own clock as reported in their telemetry, and drives the search
@@ -30,6 +33,7 @@ from gcs.dispatch import Dispatcher
 from gcs.fleet_view import (
     FleetView,
     SensorReading,
+    StatusText,
     VehicleDiscovered,
     VehicleFound,
     VehicleLost,
@@ -59,6 +63,9 @@ ROLL_CALL_S = 10.0
 #: Why a run ends when signing keeps station and fleet apart: a keyed station that heard
 #: only refused vehicles, or an unkeyed one whose vehicles all sign, for ROLL_CALL_S.
 SIGNING_MISMATCH = "signing mismatch"
+
+#: Station-clock seconds a vehicle's warning stays in the status line (shown once at least).
+WARNING_SHOWN_S = 10.0
 
 #: Vehicle-clock seconds between two checks of a vehicle's progress to its waypoint.
 WATCH_PERIOD_S = 1.0
@@ -203,6 +210,10 @@ class GroundStation(Node):
         self.signed_systems: dict[int, None] = {}
         self._told_signed = 0
         self._mismatch_since_s: float | None = None
+        #: The newest STATUSTEXT of severity WARNING or worse, when it came (station clock),
+        #: and whether a status line showed it yet.
+        self._warning: tuple[float, StatusText] | None = None
+        self._warning_shown = False
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -356,7 +367,11 @@ class GroundStation(Node):
                 )
             return
         self._log(t, event)
-        if isinstance(event, VehicleDiscovered):
+        if isinstance(event, StatusText):
+            if event.severity <= mavlink.MAV_SEVERITY_WARNING:
+                self._warning = (now_s, event)
+                self._warning_shown = False
+        elif isinstance(event, VehicleDiscovered):
             if event.system_id not in self.expected_ids:
                 return  # not part of this mission's swarm; watched, never tasked
             self.clients[event.system_id] = client = MissionClient(
@@ -452,7 +467,9 @@ class GroundStation(Node):
         """One line for the live display: mode, roles, targets, coverage, sim time.
 
         A keyed station adds its signing counts, and each refusal notice in the
-        first line after it arose only.
+        first line after it arose only; the newest warning a vehicle sent
+        (STATUSTEXT, WARNING or worse) is shown for ``WARNING_SHOWN_S``, and in
+        one line at least.
         """
         roles = roles_text(self.strategy.roles())
         targets = self.targets()
@@ -465,7 +482,17 @@ class GroundStation(Node):
             f"targets={len(targets)} pinpointed={pinned} "
             f"coverage={100 * self.strategy.coverage_fraction():5.1f}%{signing_text([self])}"
             + "".join(f"; {notice}" for notice in notices)
+            + self._warning_text()
         )
+
+    def _warning_text(self) -> str:
+        if self._warning is None:
+            return ""
+        since_s, warning = self._warning
+        if self._warning_shown and (self.now_s or 0.0) - since_s >= WARNING_SHOWN_S:
+            return ""
+        self._warning_shown = True
+        return f"; vehicle {warning.system_id} {warning.severity_name}: {warning.text}"
 
     def report(self, wall_time_s: float) -> dict[str, Any]:
         """The content of ``report.json`` (see DESIGN.md)."""

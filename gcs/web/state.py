@@ -38,6 +38,7 @@ FEED_KINDS = frozenset(
         "EnteredArea",
         "AreaExhausted",
         "MissionEnded",
+        "StatusText",
     }
 )
 

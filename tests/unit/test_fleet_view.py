@@ -5,6 +5,7 @@ from __future__ import annotations
 from gcs.fleet_view import (
     FleetView,
     SensorReading,
+    StatusText,
     VehicleDiscovered,
     VehicleFound,
     VehicleLost,
@@ -140,3 +141,19 @@ def test_a_vehicle_clock_running_backwards_is_a_reboot_and_mission_time_runs_on(
     (reading,) = view.take_events()
     # The vehicle's clock resumes from the mission time at the reboot.
     assert view.sim_time_s == 104.2 and reading.time_s == 104.2
+
+
+def test_statustext_is_an_event_on_the_vehicles_clock_and_ignored_before_a_heartbeat() -> None:
+    view = FleetView(ORIGIN)
+    text = mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, b"Avoiding", 0, 0)
+    view.handle_message(from_vehicle(text, 3), 0.0)  # not heard yet: not a vehicle
+    view.handle_message(heartbeat(3), 1.0)
+    view.handle_message(position(3, 42_000), 1.1)
+    view.take_events()
+    view.handle_message(from_vehicle(text, 3), 1.2)
+    odd = mavlink.MAVLink_statustext_message(9, b"odd", 0, 0)  # no such MAV_SEVERITY
+    view.handle_message(from_vehicle(odd, 3), 1.3)
+    assert view.take_events() == [
+        StatusText(3, 42.0, mavlink.MAV_SEVERITY_WARNING, "WARNING", "Avoiding"),
+        StatusText(3, 42.0, 9, "9", "odd"),
+    ]

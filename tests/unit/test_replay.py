@@ -12,8 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from gcs.fleet_view import StatusText
 from gcs.launcher import run_lockstep
 from gcs.replay import Replay, ReplayError
+from gcs.run_log import event_record
 from gcs.tlog import TLOG_NAME, read_tlog
 from protocol.mission_file import load_mission
 from tests.fleet_process import ROOT
@@ -100,3 +102,18 @@ def test_a_campaign_run_folder_holds_a_whole_tlog_and_replays(tmp_path: Path) ->
     assert records and not torn
     # The folder has no mission.yaml of its own: the campaign's is used.
     assert Replay(folder).end_s == pytest.approx(60.0, abs=1.0)
+
+
+def test_statustext_events_in_the_log_replay_in_the_feed_by_mission_time(
+    run_dir: Path, tmp_path: Path
+) -> None:
+    folder = tmp_path / "texts"
+    shutil.copytree(run_dir, folder)
+    events = folder / "events.jsonl"
+    lines = events.read_text().splitlines()
+    said = event_record(100.0, StatusText(2, 100.0, 2, "CRITICAL", "GCS link lost: failsafe"))
+    at = next(i for i, line in enumerate(lines) if json.loads(line)["t_s"] > 100.0)
+    events.write_text("\n".join([*lines[:at], json.dumps(said), *lines[at:]]) + "\n")
+    replay = Replay(folder)
+    assert said in json.loads(replay.feed(150.0))
+    assert said not in json.loads(replay.feed(99.0))
