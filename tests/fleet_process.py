@@ -80,6 +80,7 @@ class FleetProcess:
     stdout: list[str] = field(default_factory=list)
     stderr: list[str] = field(default_factory=list)
     endpoints: dict[int, tuple[str, int]] = field(default_factory=dict)
+    args: list[str] = field(default_factory=list)
     _threads: list[threading.Thread] = field(default_factory=list)
 
     @classmethod
@@ -93,7 +94,7 @@ class FleetProcess:
             stderr=subprocess.PIPE,
             text=True,
         )
-        self = cls(proc, n)
+        self = cls(proc, n, args=list(args))
         for stream, sink in ((proc.stdout, self.stdout), (proc.stderr, self.stderr)):
             t = threading.Thread(target=_drain, args=(stream, sink), daemon=True)
             t.start()
@@ -159,6 +160,19 @@ class FleetProcess:
             if time.monotonic() > deadline:
                 raise AssertionError(f"no endpoints in {timeout_s} s: {self.stdout} {self.stderr}")
             time.sleep(0.02)
+
+    def restart(self, timeout_s: float = 30.0) -> FleetProcess:
+        """Kill the process (SIGKILL: it says no goodbye) and start it again with the same
+        arguments, so on the same ports; returns the new one, its endpoints printed."""
+        self.stop(signal.SIGKILL)
+        again = FleetProcess.launch(self.args, self.n)
+        again.base_port = self.base_port
+        try:
+            again.wait_for_endpoints(timeout_s)
+        except BaseException:
+            again.close()
+            raise
+        return again
 
     def port(self, sysid: int) -> int:
         return self.endpoints[sysid][1]
