@@ -87,12 +87,14 @@ def test_simfleet_core_imports_no_protocol_and_no_io() -> None:
 
 
 # simfleet's I/O shell: the CLI, the mission-file translation and the MAVLink vehicle
-# with its host and UDP runtime. Nothing else of simfleet may speak MAVLink.
+# (with its link-loss failsafe, a service of its node) with its host and UDP runtime.
+# Nothing else of simfleet may speak MAVLink.
 SIMFLEET_SHELL = {
     "simfleet.cli",
     "simfleet.__main__",
     "simfleet.scenario",
     "simfleet.vehicle",
+    "simfleet.failsafe",
     "simfleet.fleet_host",
     "simfleet.runtime",
 }
