@@ -169,15 +169,15 @@ def test_a_vehicle_process_killed_and_started_again_mid_search_is_planned_for_ag
         FleetProcess.launch([*fleet_args, "--ids", "1"]) as first,
         FleetProcess.launch([*fleet_args, "--ids", "2"]) as second,
     ):
-        first.wait_for_endpoints(30.0)
-        second.wait_for_endpoints(30.0)
+        first.wait_for_endpoints(60.0)  # imports take long on a busy machine
+        second.wait_for_endpoints(60.0)
         # Vehicle 2 searching with a plan, a minute of mission time in; then killed and
         # started again on the same port, its clock back at 0.
         planned = _wait_for_event(
             run, lambda e: e["kind"] == "PlanSent" and e["system_id"] == 2, 20.0
         )
         _wait_for_event(run, lambda e: e["t_s"] > planned["t_s"] + 60.0, 10.0)
-        second = second.restart()
+        second = second.restart(timeout_s=60.0)
         try:
             rebooted = _wait_for_event(
                 run, lambda e: e["kind"] == "VehicleRebooted" and e["system_id"] == 2, 15.0
