@@ -214,6 +214,8 @@ class CoverageBound:
         """
         if not 0.0 < fraction <= 1.0:
             raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+        # The area sums round: F reaches 1 only to within a few ulps.
+        fraction -= 1e-12
         low_s, high_s = 0.0, self.reach_limited_s() + self.t_star_s
         if float(self.fraction([0.0])[0]) >= fraction:
             return 0.0

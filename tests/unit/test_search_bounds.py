@@ -148,7 +148,7 @@ def test_time_to_fraction_is_where_the_bound_reaches_it(
     bound: CoverageBound, fraction: float
 ) -> None:
     t_s = bound.time_to_fraction_s(fraction)
-    assert bound.fraction([t_s])[0] >= fraction
+    assert bound.fraction([t_s])[0] >= fraction - 1e-12
     if t_s > 0.01:
         assert bound.fraction([t_s - 0.01])[0] < fraction
 
