@@ -194,6 +194,14 @@ class Dispatcher:
         if vehicle.in_flight is None:
             vehicle.waiting = newest
 
+    def adopt(self, system_id: int, mission: tuple[WaypointLike, ...], current_seq: int) -> None:
+        """The vehicle holds ``mission`` and flies to item ``current_seq`` (a restarted
+        station read it back): the items before that count as reached."""
+        vehicle = self._vehicle(system_id)
+        vehicle.mission = mission
+        vehicle.sent.update((id(w), w) for w in mission)
+        vehicle.passed.update((id(w), w) for w in mission[:current_seq])
+
     def watch(
         self, system_id: int, north_m: float, east_m: float, alerted: bool, time_s: float
     ) -> tuple[WaypointLike, WaypointAbandoned] | None:

@@ -25,6 +25,7 @@ from typing import Any
 
 from gcs.fleet_view import FleetView, VehicleView
 from gcs.run_folder import MISSION_COPY
+from gcs.run_log import read_events
 from gcs.searched_ground import SearchedGround
 from gcs.station import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.tlog import TLOG_NAME, read_tlog
@@ -128,7 +129,10 @@ class Replay:
         records, self.torn = read_tlog(tlog.read_bytes())
         if not records:
             raise ReplayError(f"{tlog}: no whole packet in the log")
-        events = _read_events(run_dir / "events.jsonl")
+        try:
+            events = read_events(run_dir / "events.jsonl")
+        except ValueError as exc:
+            raise ReplayError(str(exc)) from None
         self.truth = _read_truth(run_dir / "truth.json")
         search = self.plan.search
         self._ground = SearchedGround(self.plan.area, search.scan_radius_m)
@@ -286,19 +290,6 @@ def _load_plan(run_dir: Path) -> MissionPlan:
             except MissionFileError as exc:
                 raise ReplayError(str(exc)) from None
     raise ReplayError(f"{run_dir}: no {MISSION_COPY} (the mission the run flew)")
-
-
-def _read_events(path: Path) -> list[dict[str, Any]]:
-    """The event records; a line torn by a kill (the last) is left out."""
-    if not path.is_file():
-        return []
-    records = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-    return records
 
 
 def _read_truth(path: Path) -> dict[str, Any] | None:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -37,6 +37,15 @@ from gcs.fleet_view import (
     WaypointReached,
 )
 from gcs.layers import layer_offset_m
+from gcs.resume import (
+    REACHED,
+    UNREACHABLE,
+    MissionDownloaded,
+    Rebuilt,
+    Resumed,
+    WaypointDone,
+    replay_search,
+)
 from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
 from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
@@ -62,6 +71,12 @@ SIGNING_MISMATCH = "signing mismatch"
 
 #: Vehicle-clock seconds between two checks of a vehicle's progress to its waypoint.
 WATCH_PERIOD_S = 1.0
+
+#: A downloaded item this near a planned waypoint is that waypoint, metres (the wire's
+#: 1e-7 degree is about a centimetre).
+SAME_POINT_M = 1.0
+#: ``why`` of a downloaded item that is no waypoint the rebuilt search planned.
+HELD = "held"
 
 #: Telemetry the search needs, and nothing else: for fast headless runs the
 #: station asks each vehicle (SET_MESSAGE_INTERVAL) to stop the other streams.
@@ -203,6 +218,11 @@ class GroundStation(Node):
         self.signed_systems: dict[int, None] = {}
         self._told_signed = 0
         self._mismatch_since_s: float | None = None
+        #: Resumed station: mission time the log reached, and whether it downloads each
+        #: vehicle's mission when heard (vehicles whose download is under way).
+        self._resumed_s = 0.0
+        self._resumed = False
+        self._downloading: set[int] = set()
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -249,7 +269,21 @@ class GroundStation(Node):
 
     @property
     def sim_time_s(self) -> float:
-        return self.fleet.sim_time_s
+        """Mission time: the vehicles' clock, never before the log a resumed station read."""
+        return max(self.fleet.sim_time_s, self._resumed_s)
+
+    def resume(self, records: Sequence[Mapping[str, Any]], torn_bytes: int = 0) -> Rebuilt:
+        """Rebuild the search of a killed run from its ``events.jsonl`` records.
+
+        Call it before the first datagram. The search is replayed (:mod:`gcs.resume`);
+        each vehicle's mission is downloaded when it is heard again, and the plan goes
+        on from the item it flies to. A :class:`~gcs.resume.Resumed` event is logged.
+        """
+        rebuilt = replay_search(records, self.strategy, self.expected_ids)
+        self._resumed_s = rebuilt.last_t_s
+        self._resumed = True
+        self._log(rebuilt.last_t_s, Resumed(rebuilt.records, torn_bytes, rebuilt.plans_diverged))
+        return rebuilt
 
     def process(self, now_s: float) -> None:
         """Turn what arrived into decisions and uploads (node clock ``now_s``)."""
@@ -276,7 +310,7 @@ class GroundStation(Node):
         t = self.sim_time_s
         self._watch_progress(t)
         for sid in self.fleet.online():
-            if sid in self.clients:
+            if sid in self.clients and sid not in self._downloading:
                 plan = self.strategy.next_waypoints(sid, t, self.lookahead)
                 self.dispatcher.want(sid, tuple(plan))
         for upload in self.dispatcher.take_uploads(now_s, set(self.fleet.online())):
@@ -345,6 +379,54 @@ class GroundStation(Node):
             self.dispatcher.upload_done(sid, event.ok, now_s)
             if not event.ok:
                 self._log(self.sim_time_s, UploadFailed(sid, event.result.name, len(event.items)))
+        elif (
+            isinstance(event, TransferDone)
+            and event.operation is Operation.DOWNLOAD
+            and sid in self._downloading
+        ):
+            self._downloading.discard(sid)
+            self._go_on_from(sid, event)
+
+    def _go_on_from(self, sid: int, done: TransferDone) -> None:
+        """Take the mission a resumed station downloaded as the one vehicle ``sid`` holds.
+
+        Its items are matched to the rebuilt plan's waypoints (a mission uploaded just
+        before the kill may hold others, kept as ``held`` points); those before the
+        current item count as reached, so the search goes on from the point the vehicle
+        flies to. A failed download leaves the vehicle holding nothing known: it is sent
+        its plan.
+        """
+        t = self.sim_time_s
+        items = done.items if done.ok else ()
+        planned = self.strategy.plan(sid)
+        held: list[Waypoint] = []
+        current = 0
+        for item in items:
+            north_m, east_m = self.plan.origin.to_local(item.x / 1e7, item.y / 1e7)
+            match = next(
+                (
+                    w
+                    for w in planned
+                    if math.hypot(w.north_m - north_m, w.east_m - east_m) <= SAME_POINT_M
+                ),
+                None,
+            )
+            held.append(match or Waypoint(north_m, east_m, item.param2, HELD))
+            if item.current:
+                current = item.seq
+        ne = tuple((w.north_m, w.east_m) for w in held)
+        self._log(t, MissionDownloaded(sid, done.result.name, current, ne))
+        self.dispatcher.adopt(sid, tuple(held), current)
+        if 0 < current <= len(held) and held[current - 1] in planned:
+            self._point_done(sid, REACHED, held[current - 1], t)
+
+    def _point_done(self, sid: int, outcome: str, point: Waypoint, t: float) -> None:
+        """Tell the search a waypoint was reached or given up, and log it (for a resume)."""
+        self._log(t, WaypointDone.of(sid, outcome, point))
+        if outcome == REACHED:
+            self.strategy.waypoint_reached(sid, point, t)
+        else:
+            self.strategy.waypoint_unreachable(sid, point, t)
 
     def _on_fleet_event(self, event: Any, now_s: float) -> None:
         t = self.sim_time_s
@@ -371,6 +453,9 @@ class GroundStation(Node):
                 )  # fmt: skip
             if self._roll_call_s is None and len(self.clients) == 1:
                 self._roll_call_s = now_s + ROLL_CALL_S
+            if self._resumed:
+                client.download(now_s)
+                self._downloading.add(event.system_id)
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleLost) and event.system_id in self.clients:
             self.strategy.vehicle_lost(event.system_id, t)
@@ -381,7 +466,7 @@ class GroundStation(Node):
         elif isinstance(event, WaypointReached):
             point = self.dispatcher.reached(event.system_id, event.seq)
             if isinstance(point, Waypoint):
-                self.strategy.waypoint_reached(event.system_id, point, t)
+                self._point_done(event.system_id, REACHED, point, t)
 
     def _watch_progress(self, t: float) -> None:
         # Give up on waypoints a vehicle makes no progress to, and tell the strategy.
@@ -401,7 +486,7 @@ class GroundStation(Node):
             point, record = given_up
             self._log(t, record)
             if isinstance(point, Waypoint):
-                self.strategy.waypoint_unreachable(sid, point, t)
+                self._point_done(sid, UNREACHABLE, point, t)
 
     def _upload(self, sid: int, waypoints: tuple[Any, ...], now_s: float) -> None:
         origin = self.plan.origin

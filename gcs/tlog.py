@@ -205,6 +205,22 @@ def _frames(data: bytes) -> list[bytes]:
     return frames
 
 
-def open_tlog(out_dir: Path, stamp: Callable[[float], float]) -> TlogWriter:
-    """The run folder's ``flight.tlog``, stamped by ``stamp``."""
-    return TlogWriter((out_dir / TLOG_NAME).open("wb"), stamp)
+def open_tlog(
+    out_dir: Path, stamp: Callable[[float], float], *, append: bool = False
+) -> TlogWriter:
+    """The run folder's ``flight.tlog``, stamped by ``stamp``.
+
+    ``append`` goes on with the log there (a resumed run): a tlog is a stream of
+    stamped packets, so packets appended after the last whole one read on as one
+    log; a packet torn by a kill is cut off first.
+    """
+    path = out_dir / TLOG_NAME
+    if not append:
+        return TlogWriter(path.open("wb"), stamp)
+    data = path.read_bytes() if path.is_file() else b""
+    records, _ = read_tlog(data)
+    whole = sum(8 + len(packet) for _, packet in records)
+    file = path.open("r+b" if data else "wb")
+    file.truncate(whole)
+    file.seek(whole)
+    return TlogWriter(file, stamp)

@@ -166,6 +166,23 @@ class AreaExhausted(_Event):
     coverage_fraction: float
 
 
+@dataclass(frozen=True)
+class PlanExtended(_Event):
+    """A vehicle's plan was asked for and the search changed on the way: new points were
+    generated (or a hand-over, or the area found exhausted, decided then).
+
+    It records the call, so that a restarted station can make it again (:mod:`gcs.resume`):
+    the same calls in the same order draw the same points from the seeded generator.
+    ``count`` is how many waypoints were asked for, ``waypoints`` the new ones in order.
+    """
+
+    kind: ClassVar[str] = "plan_extended"
+    now_s: float
+    vehicle_id: int
+    count: int
+    waypoints: tuple[Waypoint, ...]
+
+
 SearchEvent = (
     Detection
     | TargetQueued
@@ -175,4 +192,5 @@ SearchEvent = (
     | RoleChange
     | EnteredArea
     | AreaExhausted
+    | PlanExtended
 )

@@ -35,6 +35,7 @@ from gcs.search.records import (
     Detection,
     EnteredArea,
     Pinpointed,
+    PlanExtended,
     RoleChange,
     SearchEvent,
     TargetEstimate,
@@ -89,6 +90,10 @@ class SearchStrategy(Protocol):
 
     def replan_needed(self) -> set[int]:
         """Vehicles whose plan was replaced since the last call (the set is cleared)."""
+        ...
+
+    def plan(self, vehicle_id: int) -> list[Waypoint]:
+        """The vehicle's waypoints as planned now, head first (nothing generated)."""
         ...
 
     def targets(self) -> list[TargetEstimate]:
@@ -266,17 +271,31 @@ class SwarmSearch:
     # --- outputs ------------------------------------------------------------------
 
     def next_waypoints(self, vehicle_id: int, now_s: float, count: int) -> list[Waypoint]:
-        """The vehicle's plan topped up to `count` waypoints (empty for a lost vehicle)."""
+        """The vehicle's plan topped up to `count` waypoints (empty for a lost vehicle).
+
+        A call that changed the search says so with a :class:`PlanExtended` event.
+        """
+        told = len(self._events)
         self._hand_over_silent(now_s)
         if vehicle_id not in self._alive:
+            if len(self._events) > told:
+                self._events.append(PlanExtended(now_s, vehicle_id, count, ()))
             return []
         plan = self._plans[vehicle_id]
+        generated: list[Waypoint] = []
         while len(plan) < count:
             more = self._generate(vehicle_id, now_s)
             if not more:
                 break
             plan.extend(more)
+            generated += more
+        if generated or len(self._events) > told:
+            self._events.append(PlanExtended(now_s, vehicle_id, count, tuple(generated)))
         return list(plan)[:count]
+
+    def plan(self, vehicle_id: int) -> list[Waypoint]:
+        """The vehicle's waypoints as planned now, head first (nothing generated)."""
+        return list(self._plans.get(vehicle_id, ()))
 
     def replan_needed(self) -> set[int]:
         """Vehicles whose plan was replaced since the last call; clears the set."""
