@@ -13,7 +13,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from gcs.run_folder import write_results
+from gcs.run_folder import MISSION_COPY, write_results
+from gcs.run_log import EVENTS_NAME, read_events
 from gcs.search import SearchConfig
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
 from gcs.station import SIGNING_MISMATCH
@@ -31,14 +32,18 @@ class UsageError(Exception):
 
 
 def _serve(args: argparse.Namespace) -> int:
-    plan = _load(load_plan, args.mission)
+    if args.resume is not None:
+        plan, out = _resume_folder(args)
+    elif args.mission is None:
+        raise UsageError("serve: --mission FILE is required (or --resume DIR)")
+    else:
+        plan, out = _load(load_plan, args.mission), Path(args.out or DEFAULT_SERVE_OUT)
     if not 0 < args.wait_s < math.inf:
         raise UsageError(f"--wait-s: must be positive and finite, got {args.wait_s}")
     try:
         listen = parse_host_port(args.listen)
     except ValueError as exc:
         raise UsageError(f"--listen: {exc}") from None
-    out = Path(args.out)
     view = _http(args)
     key = _signing_key(args)
 
@@ -56,6 +61,7 @@ def _serve(args: argparse.Namespace) -> int:
             stop=stop,
             view=view,
             signing_key=key,
+            resume=args.resume is not None,
         )
         report = write_results(out, result.station, result.wall_time_s)
         print(json.dumps({k: report[k] for k in ("mission", "end_reason", "sim_time_s")}))
@@ -74,6 +80,32 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
+
+
+DEFAULT_SERVE_OUT = "runs/serve"
+
+
+def _resume_folder(args: argparse.Namespace) -> tuple[MissionPlan, Path]:
+    """The mission and folder of the killed run ``--resume DIR`` names; UsageError if bad."""
+    folder = Path(args.resume)
+    if not folder.is_dir():
+        raise UsageError(f"--resume {folder}: no such folder")
+    if args.out is not None and Path(args.out) != folder:
+        raise UsageError(f"--out: a resumed run goes on in its folder ({folder})")
+    events, copy = folder / EVENTS_NAME, folder / MISSION_COPY
+    for needed in (events, copy):
+        if not needed.is_file():
+            raise UsageError(f"--resume {folder}: no {needed.name} (not a run folder?)")
+    plan = _load(load_plan, str(copy))
+    if args.mission is not None and Path(args.mission).read_bytes() != copy.read_bytes():
+        raise UsageError(
+            f"--resume {folder}: its run is of another mission ({copy}), not {args.mission}"
+        )
+    try:
+        read_events(events)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return plan, folder
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -292,11 +324,21 @@ def build_parser() -> argparse.ArgumentParser:
             "mission's time limit (vehicle clock). Writes report.json, events.jsonl, paths.png."
         ),
     )
-    serve_cmd.add_argument("--mission", metavar="FILE", required=True, help="mission file (YAML)")
+    serve_cmd.add_argument(
+        "--mission", metavar="FILE", help="mission file (YAML); with --resume, optional"
+    )
     serve_cmd.add_argument(
         "--listen", default="0.0.0.0:14550", metavar="HOST:PORT", help="default 0.0.0.0:14550"
     )
-    serve_cmd.add_argument("--out", default="runs/serve", metavar="DIR", help="run folder")
+    serve_cmd.add_argument("--out", metavar="DIR", help=f"run folder (default {DEFAULT_SERVE_OUT})")
+    serve_cmd.add_argument(
+        "--resume",
+        metavar="DIR",
+        help=(
+            "go on with the killed run in DIR: rebuild the search from its events.jsonl, "
+            "read back each vehicle's mission, append to its logs"
+        ),
+    )
     serve_cmd.add_argument(
         "--wait-s", type=float, default=60.0, metavar="S", help="give up after S s of silence"
     )

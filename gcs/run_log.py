@@ -34,6 +34,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, TextIO
 
+#: The log's name in a run folder.
+EVENTS_NAME = "events.jsonl"
+
 
 def event_record(t_s: float, event: Any) -> dict[str, Any]:
     """The JSON-ready record of a dataclass event at mission time ``t_s``."""

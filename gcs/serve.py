@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TextIO
 
 from gcs.run_folder import copy_mission
-from gcs.run_log import EventLog
+from gcs.run_log import EVENTS_NAME, EventLog, read_events
 from gcs.station import GroundStation
 from gcs.tlog import open_tlog, wall_stamp
 from gcs.web.live import serving
@@ -68,6 +68,7 @@ async def serve(
     fleet_exit_status: Callable[[], int | None] | None = None,
     view: Address | None = None,
     signing_key: SigningKey | None = None,
+    resume: bool = False,
 ) -> ServeResult:
     """Run the search over UDP until the mission ends; writes ``events.jsonl`` and
     ``flight.tlog``.
@@ -97,17 +98,26 @@ async def serve(
     signing_key : SigningKey, optional
         Sign everything and obey only what is signed with it; a vehicle whose
         messages are refused is not heard (:class:`NoFleet` names it).
+    resume : bool
+        Go on with the killed run in ``out_dir`` (:meth:`GroundStation.resume`): its
+        ``events.jsonl`` is read (``ValueError`` for a bad one) and appended to, as is
+        its ``flight.tlog``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    copy_mission(out_dir, plan)
+    events_path = out_dir / EVENTS_NAME
+    records = read_events(events_path) if resume else []
+    if not resume:
+        copy_mission(out_dir, plan)
     stop = stop or asyncio.Event()
     with (
-        EventLog(out_dir / "events.jsonl") as log,
-        open_tlog(out_dir, wall_stamp) as tlog,
+        EventLog(events_path, append=resume) as log,
+        open_tlog(out_dir, wall_stamp, append=resume) as tlog,
         contextlib.ExitStack() as views,
     ):
         signing = None if signing_key is None else SigningSession(signing_key)
         station = GroundStation(plan, on_event=log.write, signing=signing, wall_clock=time.time)
+        if resume:
+            station.resume(records, log.torn_bytes)
         station.packet_log = tlog
         live = views.enter_context(serving(station, view))
         start = time.monotonic()
