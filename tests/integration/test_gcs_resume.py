@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 
+from gcs.cli import main
 from gcs.run_log import read_events
 from gcs.station import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from gcs.tlog import read_tlog
@@ -159,3 +160,24 @@ def test_killed_station_resumes_the_search_and_pinpoints_the_target(tmp_path: Pa
     tlog_after, torn = read_tlog((out / "flight.tlog").read_bytes())
     assert not torn and tlog_after[: len(tlog_before)] == tlog_before
     assert len(tlog_after) > len(tlog_before)
+
+
+@pytest.mark.parametrize("bad", ["missing", "no events", "other mission"])
+def test_resume_of_a_bad_folder_is_one_line_naming_it_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: str
+) -> None:
+    mission = write_mission(tmp_path, MISSION)
+    folder = tmp_path / "run"
+    args = ["serve", "--resume", str(folder), "--listen", f"{LOOPBACK}:9"]
+    if bad != "missing":
+        folder.mkdir()
+        (folder / "mission.yaml").write_bytes(mission.read_bytes())
+    if bad == "other mission":
+        (folder / "events.jsonl").write_text("")
+        other = write_mission(tmp_path, MISSION.replace("seed: 1", "seed: 2"), "other.yaml")
+        args += ["--mission", str(other)]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"gcs: --resume {folder}: ")
+    assert {"missing": "no such folder", "no events": "events.jsonl"}.get(bad, "other.yaml") in line
+    assert not (folder / "events.1.jsonl").exists()

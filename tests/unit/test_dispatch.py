@@ -172,3 +172,18 @@ def test_avoidance_alerts_near_the_point_give_up_sooner() -> None:
     assert d.watch(1, 600.0, 100.0, alerted=False, time_s=69.0) is None
     point, record = d.watch(1, 620.0, 0.0, alerted=False, time_s=70.0)
     assert point is a and record.reason == "avoidance alerts near it"
+
+
+def test_an_adopted_mission_is_held_from_its_current_item_and_topped_up_by_upload() -> None:
+    # A restarted station reads the vehicle's mission back: the points before the
+    # current item are behind it, item numbers index the adopted mission.
+    d = Dispatcher()
+    a, b, c = Point(1), Point(2), Point(3)
+    d.adopt(1, (a, b), current_seq=1)
+    assert d.held(1) == (b,)
+    d.want(1, (b,))  # what it holds already: nothing to send
+    assert d.take_uploads(0.0, ALL) == []
+    assert d.reached(1, 1) is b
+    d.want(1, (c,))
+    (upload,) = d.take_uploads(0.1, ALL)
+    assert upload.waypoints == (c,)
