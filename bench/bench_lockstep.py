@@ -14,6 +14,9 @@ for the same simulated time:
   waypoints the GCS sent them in the whole-system run, in order);
 - the whole system again with the station logging every datagram (``flight.tlog``, to
   memory here: what ``gcs run --lockstep`` and a campaign's run folders add);
+- the whole system again writing ``events.jsonl`` to a temporary file, each line
+  flushed as it is written (what ``gcs run --lockstep`` adds, so that a kill loses at
+  most one line);
 - the whole system again with MAVLink 2 signing on every node (``--signing-key-file``:
   every frame signed and verified, SHA-256 each way);
 - the MAVLink codec alone: every datagram the whole-system run put on the
@@ -33,12 +36,14 @@ from __future__ import annotations
 import argparse
 import io
 import os
+import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from gcs.launcher import fly_lockstep
+from gcs.run_log import EventLog
 from gcs.station import LEAN_STREAMS_HZ
 from gcs.tlog import TlogWriter, lockstep_stamp
 from protocol.codec import Codec
@@ -104,6 +109,16 @@ def main() -> None:
 
         _, wall, cpu = _timed(with_tlog)
         keep("whole system writing flight.tlog", sim_s, wall, cpu)
+
+        def with_events() -> None:
+            with (
+                tempfile.TemporaryDirectory() as folder,
+                EventLog(Path(folder) / "events.jsonl") as log,
+            ):
+                fly_lockstep(mission, seed=args.seed, on_event=log.write)
+
+        _, wall, cpu = _timed(with_events)
+        keep("whole system writing events.jsonl", sim_s, wall, cpu)
 
         signed, wall, cpu = _timed(lambda: fly_lockstep(mission, seed=args.seed, signing_key=key))
         keep("whole system, every frame signed and verified", signed.station.sim_time_s, wall, cpu)
