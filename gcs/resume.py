@@ -72,9 +72,10 @@ class Resumed:
     torn_bytes : int
         Bytes of a torn last line cut off the log (0: none).
     plans_diverged : int
-        Replayed plan calls that drew other points than the log says: the log was
-        written by a station whose records do not tell its calls apart (an older
-        version); the search goes on from what the replay drew.
+        Replayed plan calls that drew other points than the log says (0 for a log
+        this version wrote; the search goes on from what the replay drew). A log
+        with no :class:`~gcs.search.records.PlanExtended` at all (an older version's)
+        rebuilds the searched ground, detections and estimates, not the plans.
     """
 
     records: int

@@ -10,6 +10,10 @@ search strategy, asks it for each vehicle's plan, and has the dispatcher
 upload what changed. Any adapter that pumps a ``Node`` runs it: the asyncio
 UDP endpoint for ``gcs serve``, the lockstep network for fast runs.
 
+A station started with :meth:`GroundStation.resume` goes on with a killed run: it
+rebuilds the search from the run's log (:mod:`gcs.resume`) and downloads each
+vehicle's mission when it hears it, to go on from the item the vehicle flies to.
+
 Two clocks: the node's ``now_s`` (wall time over UDP, simulated time in
 lockstep) drives protocol timers and link health; mission time is the
 vehicles' own clock as reported in their telemetry, and drives the search
