@@ -37,6 +37,7 @@ FEED_KINDS = frozenset(
         "VehicleDiscovered",
         "EnteredArea",
         "AreaExhausted",
+        "Resumed",
         "MissionEnded",
     }
 )
