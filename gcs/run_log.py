@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, is_dataclass
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any, TextIO
@@ -42,8 +42,13 @@ def event_record(t_s: float, event: Any) -> dict[str, Any]:
     """The JSON-ready record of a dataclass event at mission time ``t_s``."""
     if not is_dataclass(event) or isinstance(event, type):
         raise TypeError(f"not a dataclass event: {event!r}")
-    fields = {k: _jsonable(v) for k, v in asdict(event).items()}
-    return {"t_s": _jsonable(t_s), "kind": type(event).__name__, **fields}
+    return {"t_s": _jsonable(t_s), "kind": type(event).__name__, **_fields(event)}
+
+
+def _fields(obj: Any) -> dict[str, Any]:
+    # Field by field rather than dataclasses.asdict, which deep-copies every value
+    # first: this runs for each of the thousands of lines a run logs.
+    return {f.name: _jsonable(getattr(obj, f.name)) for f in fields(obj)}
 
 
 class EventLog:
@@ -138,10 +143,12 @@ def set_aside(path: Path) -> None:
 def _jsonable(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
+    if isinstance(value, str | int | bool) or value is None:
+        return value
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_jsonable(v) for v in value]
-    if isinstance(value, str | int | bool) or value is None:
-        return value
+    if is_dataclass(value) and not isinstance(value, type):
+        return _fields(value)
     return str(value)
