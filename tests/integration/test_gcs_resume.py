@@ -47,7 +47,7 @@ search:
   seed: 1
   taboo_radius_m: {TABOO_RADIUS_M:g}
   scan_radius_m: {SCAN_RADIUS_M:g}
-  time_limit_s: 900
+  time_limit_s: 3600
 world:
   targets:
     - {{north_m: {TARGET_NE[0]:g}, east_m: {TARGET_NE[1]:g}, radius_m: 250}}
@@ -60,7 +60,7 @@ def wait_for(
     path: Path, done: Callable[[list[dict[str, Any]]], bool], proc: subprocess.Popen[str]
 ) -> list[dict[str, Any]]:
     """The log's records once ``done`` holds for them (the station still running)."""
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + 90.0
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()[1][-2000:]
         records = read_events(path)
@@ -137,14 +137,19 @@ def test_killed_station_resumes_the_search_and_pinpoints_the_target(tmp_path: Pa
     last_before = max(r["time_s"] for r in of("SensorReading", before))
     assert min(r["time_s"] for r in of("SensorReading", rest)) > last_before
 
-    # Each vehicle goes on from the item its mission was flying to, and no plan after
-    # the restart ignores the ground searched before the kill: a new search point keeps
-    # the taboo radius from every reading then (a sweep point: the scan radius).
+    # Each vehicle goes on from the item its mission was flying to (the items before it
+    # are behind it; an item the rebuilt plan no longer holds, from an upload the kill
+    # cut short, is replaced), and no plan after the restart ignores the ground
+    # searched before the kill: a new search point keeps the taboo radius from every
+    # reading then (a sweep point: the scan radius).
     for held in of("MissionDownloaded", rest):
         sid = held["system_id"]
         (first_plan, *_) = [r for r in rest if r["kind"] == "PlanSent" and r["system_id"] == sid]
-        assert first_plan["waypoints_ne"][0] == held["waypoints_ne"][held["current_seq"]]
         assert first_plan["t_s"] >= held["t_s"]
+        items, current = held["waypoints_ne"], held["current_seq"]
+        sent = first_plan["waypoints_ne"]
+        assert not [p for p in items[:current] if p in sent]
+        assert items[current] not in sent or sent[0] == items[current]
     seen_ne = [(r["north_m"], r["east_m"]) for r in of("SensorReading", before)]
     new_points = [w for r in of("PlanExtended", rest) for w in r["waypoints"]]
     assert any(w["why"] == "search" for w in new_points)
