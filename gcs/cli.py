@@ -18,6 +18,7 @@ from gcs.search import SearchConfig
 from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
 from gcs.station import SIGNING_MISMATCH
 from gcs.web.live import ViewError
+from protocol.links.options import LinkOptionError, add_link_options, link_profile
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
 from protocol.node import Address
@@ -86,13 +87,18 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    try:
+        link = link_profile(args)
+    except LinkOptionError as exc:
+        raise UsageError(str(exc)) from None
     view = _http(args)
     key = _signing_key(args)
     try:
         if args.lockstep:
             outcome = run_lockstep(
-                mission, out, seed=args.seed, status=sys.stderr, view=view, signing_key=key
-            )
+                mission, out, seed=args.seed, status=sys.stderr, view=view, signing_key=key,
+                link=link, link_seed=args.link_seed,
+            )  # fmt: skip
         else:
             if args.seed is not None:
                 raise UsageError(
@@ -103,6 +109,7 @@ def _run(args: argparse.Namespace) -> int:
                     mission, out, speedup=args.speedup, status=sys.stderr, view=view,
                     signing_key=key,
                     fleet_key_file=Path(args.signing_key_file) if key is not None else None,
+                    link=link, link_seed=args.link_seed,
                 )  # fmt: skip
             except NoFleet as exc:
                 print(f"gcs: {exc}", file=sys.stderr)
@@ -324,6 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
     run_cmd.add_argument("--seed", type=int, metavar="S", help="override the seed (lockstep)")
     _add_http(run_cmd)
     _add_signing(run_cmd, "key the station and the fleet (the fleet process gets the file)")
+    add_link_options(
+        run_cmd,
+        "every datagram the fleet sends and receives (the fleet process is given the "
+        "options; with --lockstep, every link of the in-memory network, in simulated ms)",
+    )
     run_cmd.set_defaults(run=_run)
 
     replay_cmd = commands.add_parser(

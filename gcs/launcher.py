@@ -28,7 +28,9 @@ from gcs.serve import serve
 from gcs.station import LEAN_STREAMS_HZ, EventSink, GroundStation, PacketLog
 from gcs.tlog import lockstep_stamp, open_tlog
 from gcs.web.live import serving
+from protocol.links.impairment import PERFECT, LinkProfile
 from protocol.links.lockstep import LockstepNetwork
+from protocol.links.options import link_arguments
 from protocol.links.udp import free_port_block
 from protocol.mission_file import Mission, MissionPlan
 from protocol.node import Address
@@ -67,6 +69,8 @@ def fly_lockstep(
     packet_log: PacketLog | None = None,
     view: Address | None = None,
     signing_key: SigningKey | None = None,
+    link: LinkProfile = PERFECT,
+    link_seed: int | None = None,
 ) -> LockstepFlight:
     """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
 
@@ -79,12 +83,14 @@ def fly_lockstep(
     station between steps and changes nothing. With ``signing_key`` every node
     signs and verifies, its stamps following the network's clock from the
     signing epoch (no wall clock: the run stays a function of its seed).
+    ``link`` impairs every link of the network both ways (simulated seconds),
+    its draws seeded by ``link_seed`` (default: the run seed).
     """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
     if seed is not None:
         plan = _with_seed(plan, seed)
-    network = LockstepNetwork(host.seed)
+    network = LockstepNetwork(host.seed if link_seed is None else link_seed, default_profile=link)
 
     def clock() -> float:
         return SIGNING_EPOCH_UNIX_S + network.now_s
@@ -129,10 +135,13 @@ def run_lockstep(
     plot: bool = True,
     view: Address | None = None,
     signing_key: SigningKey | None = None,
+    link: LinkProfile = PERFECT,
+    link_seed: int | None = None,
 ) -> RunOutcome:
     """Fly the mission in lockstep and write its run folder (``events.jsonl`` and
     ``paths.png`` unless told not to; ``report.json``, ``truth.json`` and
-    ``flight.tlog`` always); ``signing_key`` as :func:`fly_lockstep`."""
+    ``flight.tlog`` always); ``signing_key``, ``link`` and ``link_seed`` as
+    :func:`fly_lockstep`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     copy_mission(out_dir, mission)
     with open_tlog(out_dir, lockstep_stamp) as tlog:
@@ -140,12 +149,12 @@ def run_lockstep(
             with EventLog(out_dir / "events.jsonl") as log:
                 flight = fly_lockstep(
                     mission, seed=seed, on_event=log.write, status=status, packet_log=tlog,
-                    view=view, signing_key=signing_key,
+                    view=view, signing_key=signing_key, link=link, link_seed=link_seed,
                 )  # fmt: skip
         else:
             flight = fly_lockstep(
                 mission, seed=seed, status=status, packet_log=tlog, view=view,
-                signing_key=signing_key,
+                signing_key=signing_key, link=link, link_seed=link_seed,
             )  # fmt: skip
     return _finish(flight.station, flight.truth, out_dir, flight.wall_time_s, plot=plot)
 
@@ -160,12 +169,15 @@ def run_udp(
     signing_key: SigningKey | None = None,
     fleet_key_file: Path | None = None,
     wait_s: float = 60.0,
+    link: LinkProfile = PERFECT,
+    link_seed: int | None = None,
 ) -> RunOutcome:
     """Start ``simfleet up`` as a child process and run the GCS against it over UDP.
 
     The station signs with ``signing_key``; the fleet is given ``fleet_key_file``
-    (the file's name, never the key, goes on its command line). ``wait_s`` as
-    :func:`gcs.serve.serve`.
+    (the file's name, never the key, goes on its command line), and ``link``
+    and ``link_seed`` (its ``--link-*`` options: it impairs every datagram it
+    sends and receives). ``wait_s`` as :func:`gcs.serve.serve`.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     truth_path = out_dir / "truth.json"
@@ -190,6 +202,7 @@ def run_udp(
                     "--truth-out", str(truth_path),
                     "--quiet",
                     *(["--signing-key-file", str(fleet_key_file)] if fleet_key_file else []),
+                    *link_arguments(link, link_seed),
                 ],
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
             )  # fmt: skip

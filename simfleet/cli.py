@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from protocol.links.options import LinkOptionError, add_link_options, link_profile
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import Mission, MissionFileError, load_mission
 from protocol.signing import KeyFileError, key_option
@@ -213,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="without a key, take the first key a SETUP_SIGNING brings (trust on first use)",
     )
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
+    add_link_options(up, "every datagram the fleet sends and receives")
     up.set_defaults(run=_up)
     return parser
 
@@ -252,6 +254,10 @@ def _up(args: argparse.Namespace) -> int:
     if not 0 < args.base_port <= 65535 - highest_id:
         raise UsageError(f"--base-port: out of range: {args.base_port}")
     try:
+        link = link_profile(args)
+    except LinkOptionError as exc:
+        raise UsageError(str(exc)) from None
+    try:
         key = key_option(args.signing_key_file, _warn)
     except KeyFileError as exc:
         raise UsageError(str(exc)) from None
@@ -265,6 +271,8 @@ def _up(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         signing_key=key,
         accept_signing_setup=args.accept_signing_setup,
+        link=link,
+        link_seed=host.seed if args.link_seed is None else args.link_seed,
     )
     try:
         status = run_up(host, options)

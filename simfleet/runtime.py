@@ -29,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.links.impairment import PERFECT, Impairment, LinkProfile
 from protocol.links.udp import EndpointGroup
 from protocol.node import Address, signing_text
 from protocol.signing import SigningKey, SigningSession
@@ -79,12 +80,16 @@ class UpOptions:
     """Every vehicle signs with it and obeys only what is signed with it."""
     accept_signing_setup: bool = False
     """An unkeyed vehicle takes its first key from an unsigned SETUP_SIGNING."""
+    link: LinkProfile = PERFECT
+    """What every vehicle's link does to the datagrams it sends and receives (wall seconds)."""
+    link_seed: int = 0
 
 
 async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) -> None:
     """Run the fleet on UDP until ``stop`` is set; writes truth.json when asked."""
     clock = SimClock(host, options.speedup, time.monotonic)
-    group = EndpointGroup(clock=clock, time_scale=options.speedup)
+    impairment = Impairment(options.link_seed, options.link) if options.link.impaired else None
+    group = EndpointGroup(clock=clock, time_scale=options.speedup, impairment=impairment)
     try:
         for vehicle in host.vehicles:
             if options.signing_key is not None:
@@ -112,7 +117,8 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
             outs = ", ".join(f"{h}:{p}" for h, p in options.outputs) or "none"
             signed = "; signing" if options.signing_key is not None else ""
             print(
-                f"sending to {outs}; speedup {options.speedup:g}{signed}; Ctrl-C stops",
+                f"sending to {outs}; speedup {options.speedup:g}{signed}"
+                f"{_link_text(options.link)}; Ctrl-C stops",
                 flush=True,
             )
         await _run(host, clock, group, options, stop)
@@ -212,6 +218,15 @@ class _Waker:
                     self.loop.add_signal_handler(sig, self.stop.set)
 
 
+def _link_text(link: LinkProfile) -> str:
+    if not link.impaired:
+        return ""
+    return (
+        f"; link loss {link.loss:g} duplicate {link.duplicate:g} "
+        f"latency {1000 * link.latency_s:g} ms jitter {1000 * link.jitter_s:g} ms"
+    )
+
+
 def _status(
     host: FleetHost,
     group: EndpointGroup,
@@ -225,9 +240,14 @@ def _status(
     msgs_out = sum(ep.node.counters.sent for ep in endpoints)
     bad = sum(ep.counters.bad_datagrams for ep in endpoints)
     note = "  (cannot keep up: slowed down)" if behind else ""
+    impairment = group.impairment
+    link = ""
+    if impairment is not None:
+        c = impairment.counters
+        link = f" link lost={c.lost} duplicated={c.duplicated}"
     return (
         f"t={host.time_s:8.1f}s speedup {achieved:6.1f}x of {requested:g}x "
-        f"peers={peers} in={msgs_in} out={msgs_out} bad={bad}"
+        f"peers={peers} in={msgs_in} out={msgs_out} bad={bad}{link}"
         f"{signing_text([ep.node for ep in endpoints])}{note}"
     )
 

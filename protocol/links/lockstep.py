@@ -8,12 +8,12 @@ moves when the caller says: ``advance_to(t)`` processes, in time order, every
 delivery and every node timer up to ``t``; ``run_until(pred, deadline_s)``
 advances in steps until ``pred()`` holds.
 
-Each directed link (src -> dst) has a ``LinkProfile``: loss and duplication
-probabilities, base latency plus uniform jitter, and a reorder probability
-(the datagram is held back by an extra uniform delay up to ``reorder_delay_s``,
-so later ones overtake it). All randomness comes from one seeded numpy
-``Generator``, and ties are broken by a counter, so a run is a pure function
-of the seed and the inputs.
+Each directed link (src -> dst) has a ``LinkProfile``
+(:mod:`protocol.links.impairment`: loss and duplication probabilities, base
+latency plus uniform jitter, and a reorder probability), its delays in the
+network's clock. All randomness comes from one seeded numpy ``Generator``,
+and ties are broken by a counter, so a run is a pure function of the seed
+and the inputs.
 
 Each node's next deadline (``Node.get_timer``) is read for every node when
 ``advance_to`` starts, then again only for the node that just received a
@@ -30,41 +30,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.links.impairment import PERFECT, Impairment, ImpairmentCounters, LinkProfile
 from protocol.node import Address, Node
+
+__all__ = ["PERFECT", "LinkCounters", "LinkProfile", "LockstepNetwork"]
 
 _MIN_STEP_S = 1e-6
 
 
-@dataclass(frozen=True)
-class LinkProfile:
-    """Impairments of one direction of a link (probabilities 0..1, times in seconds)."""
-
-    loss: float = 0.0
-    duplicate: float = 0.0
-    reorder: float = 0.0
-    latency_s: float = 0.0
-    jitter_s: float = 0.0
-    reorder_delay_s: float = 0.05
-
-    def __post_init__(self) -> None:
-        for name in ("loss", "duplicate", "reorder"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be within [0, 1], got {value}")
-        if min(self.latency_s, self.jitter_s, self.reorder_delay_s) < 0:
-            raise ValueError("latency_s, jitter_s and reorder_delay_s must be >= 0")
-
-
-PERFECT = LinkProfile()
-
-
 @dataclass
-class LinkCounters:
-    sent: int = 0
+class LinkCounters(ImpairmentCounters):
     delivered: int = 0
-    lost: int = 0
-    duplicated: int = 0
-    reordered: int = 0
     undeliverable: int = 0  # destination address has no node
 
 
@@ -98,6 +74,7 @@ class LockstepNetwork:
         self.default_profile = default_profile
         self.now_s = start_s
         self.counters = LinkCounters()
+        self.impairment = Impairment(self.rng, counters=self.counters)
         self._nodes: dict[Address, _Attachment] = {}
         self._profiles: dict[tuple[Address, Address], LinkProfile] = {}
         self._queue: list[tuple[float, int, Address, Address, bytes]] = []
@@ -203,22 +180,6 @@ class LockstepNetwork:
                 self._transmit(att.address, dest, data)
 
     def _transmit(self, src: Address, dst: Address, data: bytes) -> None:
-        self.counters.sent += 1
-        prof = self.profile(src, dst)
-        rng = self.rng
-        if prof.loss and rng.random() < prof.loss:
-            self.counters.lost += 1
-            return
-        copies = 1
-        if prof.duplicate and rng.random() < prof.duplicate:
-            copies = 2
-            self.counters.duplicated += 1
-        for _ in range(copies):
-            delay = prof.latency_s
-            if prof.jitter_s:
-                delay += rng.random() * prof.jitter_s
-            if prof.reorder and rng.random() < prof.reorder:
-                delay += rng.random() * prof.reorder_delay_s
-                self.counters.reordered += 1
+        for delay in self.impairment.delays_s(self.profile(src, dst)):
             self._tiebreak += 1
             heapq.heappush(self._queue, (self.now_s + delay, self._tiebreak, src, dst, data))

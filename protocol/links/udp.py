@@ -32,6 +32,12 @@ planned wake-up. Catch-up is bounded: a deadline more than
 ``max_catch_up_wall_s`` (wall seconds, times ``time_scale`` in the clock's
 seconds) before ``until_s`` is served at the edge of that window, so what is
 older is dropped by the services' own no-burst rules.
+
+A faulty link: with an ``impairment`` (:class:`~protocol.links.impairment.Impairment`
+and its profile) every datagram the endpoint sends, and every one it
+receives, meets its seeded fate: lost, or handed on once or twice, each copy
+after its delay (wall seconds, as a real network's; held in the event loop's
+timers). So one impaired side impairs both directions of each of its links.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import TracebackType
 
+from protocol.links.impairment import Impairment
 from protocol.node import Address, Node
 
 log = logging.getLogger(__name__)
@@ -100,7 +107,13 @@ class _Protocol(asyncio.DatagramProtocol):
         self.endpoint = endpoint
 
     def datagram_received(self, data: bytes, addr: tuple[str | bytes, int]) -> None:
-        self.endpoint._on_datagram(data, (str(addr[0]), int(addr[1])))
+        endpoint = self.endpoint
+        endpoint.counters.datagrams_received += 1
+        source = (str(addr[0]), int(addr[1]))
+        if endpoint.impairment is None:
+            endpoint._on_datagram(data, source)
+        else:
+            endpoint._impaired(endpoint._on_datagram, data, source)
 
     def error_received(self, exc: Exception) -> None:
         self.endpoint.counters.send_errors += 1
@@ -119,6 +132,7 @@ class UdpEndpoint:
         time_scale: float = 1.0,
         max_sleep_s: float = DEFAULT_MAX_SLEEP_S,
         group: EndpointGroup | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         if time_scale <= 0:
             raise ValueError("time_scale must be positive")
@@ -135,6 +149,8 @@ class UdpEndpoint:
         self._closed = False
         self.group = group
         """The group serving this endpoint's timers (None: its own pump task)."""
+        self.impairment = impairment
+        """What the link does to each datagram sent and received (None: nothing)."""
 
     @classmethod
     async def open(
@@ -147,10 +163,16 @@ class UdpEndpoint:
         clock: Callable[[], float] = time.monotonic,
         time_scale: float = 1.0,
         max_sleep_s: float = DEFAULT_MAX_SLEEP_S,
+        impairment: Impairment | None = None,
     ) -> UdpEndpoint:
         """Bind ``host:port`` and start serving ``node``."""
         self = cls(
-            node, outputs=outputs, clock=clock, time_scale=time_scale, max_sleep_s=max_sleep_s
+            node,
+            outputs=outputs,
+            clock=clock,
+            time_scale=time_scale,
+            max_sleep_s=max_sleep_s,
+            impairment=impairment,
         )
         await self._bind(host, port)
         self._task = asyncio.get_running_loop().create_task(
@@ -198,7 +220,7 @@ class UdpEndpoint:
         if not datagrams:
             return
         everyone: list[Address] | None = None
-        send = self._sendto
+        send = self._sendto if self.impairment is None else self._send_impaired
         for data, dest in datagrams:
             if dest is None:
                 if everyone is None:
@@ -210,7 +232,10 @@ class UdpEndpoint:
 
     def sendto(self, data: bytes, addr: Address) -> None:
         """Send raw bytes (already framed, or deliberately not) to ``addr``."""
-        self._sendto(data, addr)
+        if self.impairment is None:
+            self._sendto(data, addr)
+        else:
+            self._send_impaired(data, addr)
 
     def wake(self) -> None:
         """Re-read the node's timer (after its services changed from outside)."""
@@ -219,6 +244,28 @@ class UdpEndpoint:
             self.group._deadline_changed(self.node)
         else:
             self._wake.set()
+
+    def _send_impaired(self, data: bytes, addr: Address) -> None:
+        self._impaired(self._sendto, data, addr)
+
+    def _impaired(
+        self, deliver: Callable[[bytes, Address], None], data: bytes, addr: Address
+    ) -> None:
+        """Hand ``data`` to ``deliver`` as the impairment says: never, now or later."""
+        assert self.impairment is not None
+        for delay_s in self.impairment.delays_s():
+            if delay_s <= 0.0:
+                deliver(data, addr)
+            else:
+                asyncio.get_running_loop().call_later(
+                    delay_s, self._deliver_late, deliver, data, addr
+                )
+
+    def _deliver_late(
+        self, deliver: Callable[[bytes, Address], None], data: bytes, addr: Address
+    ) -> None:
+        if not self._closed:
+            deliver(data, addr)
 
     def _sendto(self, data: bytes, addr: Address) -> None:
         transport = self._transport
@@ -238,7 +285,6 @@ class UdpEndpoint:
             log.debug("sendto %s failed: %s", addr, exc)
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
-        self.counters.datagrams_received += 1
         node = self.node
         before_ok = node.counters.received + node.counters.dropped_by_target
         before_bad = node.counters.bad
@@ -308,7 +354,8 @@ class UdpEndpoint:
 class EndpointGroup:
     """UDP endpoints of many nodes, their timers served by one loop; see the module docstring.
 
-    ``clock`` and ``time_scale`` as for ``UdpEndpoint`` (shared by every member).
+    ``clock``, ``time_scale`` and ``impairment`` as for ``UdpEndpoint`` (shared by
+    every member: one seeded draw sequence for the whole group).
     """
 
     def __init__(
@@ -318,9 +365,11 @@ class EndpointGroup:
         time_scale: float = 1.0,
         max_catch_up_wall_s: float = DEFAULT_MAX_CATCH_UP_WALL_S,
         max_rounds: int = 1000,
+        impairment: Impairment | None = None,
     ) -> None:
         if time_scale <= 0:
             raise ValueError("time_scale must be positive")
+        self.impairment = impairment
         self.clock = clock
         self.time_scale = time_scale
         self.catch_up_s = max_catch_up_wall_s * time_scale
@@ -335,7 +384,12 @@ class EndpointGroup:
     ) -> UdpEndpoint:
         """Bind ``host:port`` for ``node``; its timers are served by ``serve``."""
         ep = UdpEndpoint(
-            node, outputs=outputs, clock=self.clock, time_scale=self.time_scale, group=self
+            node,
+            outputs=outputs,
+            clock=self.clock,
+            time_scale=self.time_scale,
+            group=self,
+            impairment=self.impairment,
         )
         await ep._bind(host, port)
         self.endpoints.append(ep)
