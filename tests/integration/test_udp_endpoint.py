@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import socket
 import sys
@@ -16,6 +17,7 @@ from protocol.codec import Codec
 from protocol.commands import AutopilotInfo, CommandClient, CommandResult, CommandServer
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.heartbeat import HeartbeatEmitter, LinkWatchdog, PeerFound
+from protocol.links.impairment import Impairment, LinkProfile
 from protocol.links.udp import EndpointGroup, UdpEndpoint, parse_host_port
 from protocol.node import Node
 from protocol.params import (
@@ -141,6 +143,41 @@ def test_garbage_datagrams_are_counted_and_dropped_while_the_endpoint_keeps_serv
         await vehicle.close()  # closing twice is harmless
 
     run(scenario())
+
+
+def test_an_impaired_endpoint_delays_duplicates_and_drops_what_it_sends_and_receives() -> None:
+    def drain(sock: socket.socket) -> int:
+        count = 0
+        with contextlib.suppress(BlockingIOError):
+            while sock.recv(2048):
+                count += 1
+        return count
+
+    async def scenario(profile: LinkProfile) -> list[tuple[int, int]]:
+        """(datagrams the node got, datagrams the peer got) before and after the latency."""
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as peer:
+            peer.bind((LOOPBACK, 0))
+            peer.setblocking(False)
+            node = Node(1, 1, [HeartbeatEmitter(rate_hz=20.0)])
+            endpoint = await UdpEndpoint.open(
+                node, LOOPBACK, 0, outputs=[peer.getsockname()], impairment=Impairment(1, profile)
+            )
+            try:
+                for _ in range(10):
+                    peer.sendto(b"\x00" * 20, endpoint.local_address)
+                seen = []
+                for wait_s in (0.1, 0.6):
+                    await asyncio.sleep(wait_s)
+                    seen.append((node.counters.datagrams_received, drain(peer)))
+                assert endpoint.counters.datagrams_received == 10
+                return seen
+            finally:
+                await endpoint.close()
+
+    (early, late) = run(scenario(LinkProfile(duplicate=1.0, latency_s=0.3)))
+    assert early == (0, 0)  # nothing either way before the latency
+    assert late[0] == 20 and late[1] >= 2 * 5  # each of the ten twice; heartbeats twice
+    assert run(scenario(LinkProfile(loss=1.0))) == [(0, 0), (0, 0)]
 
 
 def test_simulated_clock_with_a_time_scale_speeds_the_timers_up() -> None:
