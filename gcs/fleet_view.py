@@ -11,9 +11,12 @@ vehicles' own clock (``time_boot_ms``), so a sped-up fleet ends sooner.
 Each vehicle's clock is the newest ``time_boot_ms`` of any message it sent (position,
 sensor, proximity, attitude, system time), so nothing the station decides on a reading
 is stamped before that reading. A clock that runs backwards by more than
-:data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
-on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
-time never freezes or runs back.
+:data:`REBOOT_STEP_S`, and stays behind for :data:`REBOOT_CONFIRM_S` of the station's
+clock, is a reboot: the view raises :class:`VehicleRebooted` and from then on counts that
+vehicle's clock from the fleet's mission time at the reboot, so mission time never
+freezes or runs back. (One message far behind is no proof: a jittery link reorders a
+burst of telemetry, e.g. a sped-up fleet catching up, by seconds of the vehicle's clock.
+While unconfirmed, such messages are stamped with the vehicle's newest time.)
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from protocol.service import Microservice
 #: A vehicle timestamp this much older than the newest one seen from the same vehicle
 #: means it rebooted, seconds; smaller steps back are datagrams reordered on the way.
 REBOOT_STEP_S = 2.0
+#: Station-clock seconds a vehicle's timestamps must stay that far behind to be a reboot.
+REBOOT_CONFIRM_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -112,6 +117,8 @@ class VehicleView:
     time_s: float | None = None
     time_boot_s: float | None = None
     clock_offset_s: float = 0.0
+    #: Station clock when its timestamps fell far behind (a reboot unless they catch up).
+    behind_since_s: float | None = None
     north_m: float | None = None
     east_m: float | None = None
     alt_m: float | None = None
@@ -266,13 +273,20 @@ class FleetView(Microservice):
         time_boot_s = time_boot_ms / 1000.0
         last_s = view.time_boot_s
         if last_s is not None and time_boot_s < last_s - REBOOT_STEP_S:
+            if view.behind_since_s is None:
+                view.behind_since_s = now_s
+            if now_s - view.behind_since_s < REBOOT_CONFIRM_S:
+                return view.time_s or 0.0  # reordered, or a reboot not yet sure
             # Restarted: its clock resumes from the fleet's mission time, so no decision
             # is stamped before one already taken.
+            view.behind_since_s = None
             view.clock_offset_s = self.sim_time_s - time_boot_s
             self._emit(VehicleRebooted(view.system_id, now_s, last_s, time_boot_s))
             view.time_boot_s = time_boot_s
-        elif last_s is None or time_boot_s > last_s:
-            view.time_boot_s = time_boot_s
+        else:
+            view.behind_since_s = None
+            if last_s is None or time_boot_s > last_s:
+                view.time_boot_s = time_boot_s
         time_s = time_boot_s + view.clock_offset_s
         view.time_s = max(time_s, view.time_s or 0.0)
         return time_s

@@ -22,7 +22,13 @@ Every operation ends with exactly one :class:`TransferDone` event carrying a
 :class:`MissionResult`. Timeouts are the protocol's defaults: ``timeout_s``
 1.5 s for a count, list, clear, set-current or final ACK, ``item_timeout_s``
 0.25 s for an item requested during download, and ``retries`` 5 re-sends of
-the same message after the first before giving up with TIMEOUT. A vehicle
+the same message after the first before giving up with TIMEOUT. Once a round
+trip to the vehicle has been measured (on a message sent once), the wait for
+an answer is the retransmission timeout of :mod:`protocol.rtt` instead
+(about the round trip plus four times its variation, at least 0.2 s, at most
+the protocol's timeout, doubled on each re-send): over a fast link that
+loses datagrams, a lost COUNT or final ACK costs a few round trips, not
+1.5 s each (``rtt``; measured in the station's clock). A vehicle
 that requests the same item again is served again, and each such re-request
 counts as a retry of that item, as in MAVSDK. Duplicated and stale messages
 are ignored: a ``MISSION_ACK`` ACCEPTED where none can be due (an upload
@@ -45,6 +51,7 @@ from dataclasses import dataclass, field
 
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.mission_items import MissionItem
+from protocol.rtt import RetransmitTimeout
 from protocol.service import FrameId, Microservice, frame_id
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -183,6 +190,8 @@ class _Op:
     expected: int = 0  # download: count announced by the vehicle
     attempts: int = 0  # sends of the message now awaiting an answer
     deadline_s: float | None = None
+    #: When the message awaiting an answer was sent, if sent once (Karn: else None).
+    sent_once_s: float | None = None
     received: list[MissionItem] = field(default_factory=list)
     resends: int = 0
 
@@ -223,6 +232,8 @@ class MissionClient(Microservice):
         self.known_count: int | None = None
         # The MISSION_ACK that ended the last operation, and until when a copy may come.
         self._ended_by: tuple[FrameId, float] | None = None
+        #: Round trips to the vehicle, and the wait for an answer they give.
+        self.rtt = RetransmitTimeout(max_s=timeout_s)
 
     # -- work ---------------------------------------------------------------------
     @property
@@ -323,6 +334,7 @@ class MissionClient(Microservice):
         if seq >= len(op.items) or seq > op.next_seq:
             return  # nothing we have, or ahead of what we sent: stale or bogus
         if seq == op.next_seq:
+            self._measured(op, now_s)  # the vehicle has what we sent last
             op.attempts = 0  # a new item: its retries start now
         elif op.attempts > self.retries:
             self._send_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED, op.mission_type)
@@ -368,6 +380,7 @@ class MissionClient(Microservice):
             return
         # upload
         if accepted:
+            self._measured(op, now_s)
             self.known_count = len(op.items)
             self._emit(TransferProgress(op.token, op.operation, len(op.items), len(op.items)))
             self._finish(op, MissionResult.SUCCESS, now_s, mav_result=code)
@@ -386,6 +399,7 @@ class MissionClient(Microservice):
         if op.step is _Step.REQUEST_ITEMS and count == op.expected:
             return  # a duplicate, or the answer to a re-sent list request
         # Otherwise the first count, or the vehicle's mission changed under us: start over.
+        self._measured(op, now_s)
         if count == 0:
             self._send_ack(mavlink.MAV_MISSION_ACCEPTED, op.mission_type)
             self.known_count = 0
@@ -419,6 +433,7 @@ class MissionClient(Microservice):
             item = MissionItem.from_message(msg)
         except (TypeError, ValueError, OverflowError):
             return
+        self._measured(op, now_s)
         op.received.append(item)
         op.next_seq += 1
         op.attempts = 0
@@ -525,7 +540,16 @@ class MissionClient(Microservice):
 
     def _arm(self, op: _Op, now_s: float, timeout_s: float) -> None:
         op.attempts += 1
+        op.sent_once_s = now_s if op.attempts == 1 else None
+        if self.rtt.srtt_s is not None:
+            timeout_s = min(timeout_s, self.rtt.timeout_s(op.attempts))
         op.deadline_s = now_s + timeout_s
+
+    def _measured(self, op: _Op, now_s: float) -> None:
+        """An answer to the message awaiting one came: a round trip, if it was sent once."""
+        if op.sent_once_s is not None:
+            self.rtt.sample(now_s - op.sent_once_s)
+            op.sent_once_s = None
 
     def _send_count(self, op: _Op, now_s: float) -> None:
         self._send(

@@ -164,6 +164,27 @@ def test_upload_mission_timeout_after_send_count() -> None:
     assert client.get_timer() is None and not client.busy
 
 
+def test_once_a_round_trip_is_known_a_lost_count_is_sent_again_after_a_few_of_them() -> None:
+    # Over a 50 ms link losing 20 % each way, every lost COUNT or final ACK left the
+    # transfer idle for the whole 1.5 s: a median 2-item upload took 0.86 s, not 0.6.
+    client = new_client()
+    client.upload(make_items(1), 0.0)
+    client.handle_message(request_int(0), 0.1)
+    client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), 0.2)
+    assert [e.result for e in done(client)] == [MissionResult.SUCCESS]
+    client.upload(make_items(1), 1.0)
+    client.take_messages()
+    wait_s = client.get_timer() - 1.0  # type: ignore[operator]
+    assert 0.2 <= wait_s < 0.5
+    t = expire(client)  # this COUNT was lost: sent again, then waited for twice as long
+    assert of_type(client.take_messages(), "MISSION_COUNT")
+    assert client.get_timer() == pytest.approx(t + 2 * wait_s)
+    # The answer to a COUNT sent twice measures nothing (it may answer the first).
+    srtt_s = client.rtt.srtt_s
+    client.handle_message(request_int(0), t + 0.05)
+    assert client.rtt.srtt_s == srtt_s
+
+
 def test_upload_empty_mission_sends_count_zero_and_succeeds_on_ack() -> None:
     # MAVSDK refuses an empty upload (NoMissionAvailable); the protocol says an
     # upload of 0 items clears the mission, so this client sends MISSION_COUNT 0.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from gcs.fleet_view import (
+    REBOOT_CONFIRM_S,
     FleetView,
     SensorReading,
     VehicleDiscovered,
@@ -127,16 +128,34 @@ def test_mission_time_is_the_newest_of_all_the_vehicles_timestamps() -> None:
     assert late.time_s == 10.6 and view.sim_time_s == 11.0
 
 
-def test_a_vehicle_clock_running_backwards_is_a_reboot_and_mission_time_runs_on() -> None:
+def test_a_vehicle_clock_staying_behind_is_a_reboot_and_mission_time_runs_on() -> None:
     view = FleetView(ORIGIN)
     view.handle_message(heartbeat(1), 0.0)
     view.handle_message(position(1, 100_000), 1.0)
     view.take_events()
     view.handle_message(position(1, 1_000), 2.0)
-    assert view.take_events() == [VehicleRebooted(1, 2.0, 100.0, 1.0)]
+    assert view.take_events() == []  # one message behind proves nothing yet
+    view.handle_message(position(1, 2_000), 2.0 + REBOOT_CONFIRM_S)
+    assert view.take_events() == [VehicleRebooted(1, 2.0 + REBOOT_CONFIRM_S, 100.0, 2.0)]
     assert view.sim_time_s == 100.0
     view.handle_message(position(1, 5_000), 6.0)
     view.handle_message(sensor(1, 5_200), 6.1)
     (reading,) = view.take_events()
     # The vehicle's clock resumes from the mission time at the reboot.
-    assert view.sim_time_s == 104.2 and reading.time_s == 104.2
+    assert view.sim_time_s == 103.2 and reading.time_s == 103.2
+
+
+def test_a_reordered_burst_seconds_behind_is_no_reboot() -> None:
+    # A sped-up fleet catching up sends seconds of telemetry at once; jitter shuffles it.
+    # The station took the first message 5 s behind for a reboot: the vehicle's clock
+    # jumped on and its plan was sent again.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.take_events()
+    for now_s, stamp_ms in [(1.0, 106_000), (1.01, 101_000), (1.02, 103_500), (1.1, 106_200)]:
+        view.handle_message(sensor(1, stamp_ms), now_s)
+    readings = view.take_events()
+    assert [type(e) for e in readings] == [SensorReading] * 4
+    assert [r.time_s for r in readings] == [106.0, 106.0, 106.0, 106.2]
+    view.handle_message(position(1, 102_000), 1.1 + REBOOT_CONFIRM_S)  # a late straggler
+    assert view.take_events() == [] and view.sim_time_s == 106.2
