@@ -156,7 +156,9 @@ class FleetView(Microservice):
         #: position cannot be either: GLOBAL_POSITION_INT carries integers).
         self.dropped_readings = 0
         # Link health is the protocol's watchdog (lost after 3 s of silence); the view
-        # only turns its peer events into vehicle events.
+        # only turns its peer events into vehicle events. Any telemetry of a vehicle
+        # counts as hearing it: at 1 Hz, two heartbeats lost in a row (4 % of the
+        # time at 20 % loss) made a vehicle streaming at 5 Hz "lost" for a moment.
         self._watchdog = LinkWatchdog()
 
     @property
@@ -169,7 +171,7 @@ class FleetView(Microservice):
         return sorted(sid for sid in self.vehicles if self._watchdog.is_alive(sid))
 
     def last_heard_s(self) -> float | None:
-        """When (GCS clock) the last heartbeat of any vehicle came, or None."""
+        """When (GCS clock) any vehicle was last heard, or None."""
         heard = [
             p.last_heard_s for (sid, _), p in self._watchdog.peers.items() if sid in self.vehicles
         ]
@@ -312,7 +314,7 @@ class FleetView(Microservice):
                 self._emit(VehicleLost(sid, event.now_s))
 
     def heard_s(self, system_id: int) -> float | None:
-        """When (GCS clock) vehicle ``system_id``'s last heartbeat came, or None."""
+        """When (GCS clock) vehicle ``system_id`` was last heard (heartbeat or telemetry)."""
         peer = self._watchdog.peers.get((system_id, 1))
         return None if peer is None else peer.last_heard_s
 
@@ -320,4 +322,7 @@ class FleetView(Microservice):
         """The view of the vehicle that sent ``msg``; telemetry before a heartbeat is ignored."""
         if msg.get_srcComponent() != 1:
             return None
-        return self.vehicles.get(msg.get_srcSystem())
+        view = self.vehicles.get(msg.get_srcSystem())
+        if view is not None:
+            self._watchdog.heard(view.system_id, 1, now_s)
+        return view

@@ -7,6 +7,8 @@
 - ``LinkWatchdog`` tracks every (system, component) heard from by its
   heartbeats. A peer silent for ``timeout_s`` (3 s) is lost: ``PeerLost``;
   its next heartbeat finds it again: ``PeerFound`` (also on first contact).
+  An owner that takes any message as a sign of life (``heard``) keeps a
+  peer alive through lost heartbeats.
 """
 
 from __future__ import annotations
@@ -146,6 +148,12 @@ class LinkWatchdog(Microservice):
             peer.alive = True
         if found:
             self._emit(PeerFound(key[0], key[1], msg.type, msg.autopilot, now_s))
+
+    def heard(self, system_id: int, component_id: int, now_s: float) -> None:
+        """Another message of a live peer came: it is alive now (a lost peer stays lost)."""
+        peer = self.peers.get((system_id, component_id))
+        if peer is not None and peer.alive and now_s > peer.last_heard_s:
+            peer.last_heard_s = now_s
 
     def get_timer(self) -> float | None:
         # Asked after every datagram a GCS receives: one pass, no list.

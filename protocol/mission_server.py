@@ -10,7 +10,13 @@ cancellation, a timeout or a restart leaves the stored mission as it was.
 Items come in order: a duplicate (seq already received) is dropped, an item
 ahead of the expected one is dropped and the expected one requested again.
 The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
-gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED.
+gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED;
+once it has measured round trips to the GCS (a request sent once, its item
+back), it waits the retransmission timeout of :mod:`protocol.rtt` instead, at
+least ``item_timeout_s`` and at most six times it (the protocol's 1.5 s at
+the default): over a link slower than 250 ms each request was re-sent before
+its item could come, each re-send drew the item again, and both ends spent
+their retries on copies.
 While one GCS (system id, component id) uploads, every other one gets DENIED
 for uploads, downloads and clears, except that an upload no item of which has
 come yet gives way to another GCS's ``MISSION_COUNT`` (the server holds one
@@ -48,6 +54,7 @@ from typing import Protocol
 
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.mission_items import ItemRules, MissionItem
+from protocol.rtt import RetransmitTimeout
 from protocol.service import Microservice
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -119,6 +126,8 @@ class _Upload:
     items: list[MissionItem] = field(default_factory=list)
     deadline_s: float = 0.0
     resends: int = 0
+    #: When the request awaiting its item was sent, if sent once (Karn: else None).
+    sent_once_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -158,7 +167,7 @@ class MissionServer(Microservice):
         self.capacity = capacity
         self.rules = rules if rules is not None else ItemRules()
         self.store: MissionStore = store if store is not None else MemoryMissionStore()
-        self.item_timeout_s = item_timeout_s
+        self.item_timeout_s = item_timeout_s  # (also makes self.rtt)
         self.retries = retries
         self.current_interval_s = current_interval_s
         self.mission_state = mavlink.MISSION_STATE_UNKNOWN
@@ -171,6 +180,17 @@ class MissionServer(Microservice):
         #: ``items_rejected``: items the rules refused (a NaN or infinite position among
         #: them), each failing its upload, so none reaches the vehicle's controller.
         self.stats = {"requests_resent": 0, "commits": 0, "uploads_failed": 0, "items_rejected": 0}
+
+    @property
+    def item_timeout_s(self) -> float:
+        """The protocol's wait for a requested item, and the shortest wait, seconds."""
+        return self._item_timeout_s
+
+    @item_timeout_s.setter
+    def item_timeout_s(self, value: float) -> None:
+        self._item_timeout_s = value
+        #: Round trips to the GCS, and the wait for an item they give.
+        self.rtt = RetransmitTimeout(max_s=_MAX_ITEM_TIMEOUTS * value, min_s=value, initial_s=value)
 
     # -- what the vehicle reads -------------------------------------------------------
     @property
@@ -333,7 +353,10 @@ class MissionServer(Microservice):
             return  # duplicate of an item we hold
         if seq > expected:
             self._request(up, now_s)  # out of order: ask again for the one we need
+            up.sent_once_s = None  # (a second request for it: its answer times nothing)
             return
+        if up.sent_once_s is not None:
+            self.rtt.sample(now_s - up.sent_once_s)
         try:
             item = MissionItem.from_message(msg)
         except (TypeError, ValueError, OverflowError):
@@ -460,7 +483,8 @@ class MissionServer(Microservice):
                 up.peer[0], up.peer[1], len(up.items), MISSION
             )
         )
-        up.deadline_s = now_s + self.item_timeout_s
+        up.sent_once_s = now_s if up.resends == 0 else None
+        up.deadline_s = now_s + self.rtt.timeout_s()
 
     def _ack(self, peer: Peer, result: int, mission_type: int = MISSION) -> None:
         self._send(mavlink.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
@@ -493,6 +517,10 @@ class MissionServer(Microservice):
         self._emit(CurrentChanged(seq))
         self._send(self.mission_current_message())
         return True
+
+
+#: The longest wait for a requested item, in ``item_timeout_s``: 1.5 s at the default.
+_MAX_ITEM_TIMEOUTS = 6.0
 
 
 def _peer(msg: MAVLinkMessage) -> Peer:

@@ -4,7 +4,8 @@ The estimator of RFC 6298 (TCP's): each round trip measured on a message
 sent once (Karn's rule: an answer to a message sent twice could answer
 either) updates a smoothed round-trip time ``srtt_s`` and its variation
 ``rttvar_s``; the timeout is ``srtt_s + 4 rttvar_s`` within
-``[min_s, max_s]``, and ``max_s`` until the first measurement. Each
+``[min_s, max_s]``, and ``initial_s`` (default ``max_s``) until the first
+measurement. Each
 re-send of the same message doubles the wait (``timeout_s(attempt)``),
 again at most ``max_s``, so a link that slowed down is not flooded.
 
@@ -28,13 +29,18 @@ class RetransmitTimeout:
         The longest wait, and the wait before any round trip was measured, seconds.
     min_s : float
         The shortest wait, seconds.
+    initial_s : float, optional
+        The wait before any round trip was measured (default ``max_s``), seconds.
     """
 
-    def __init__(self, max_s: float, min_s: float = DEFAULT_MIN_TIMEOUT_S) -> None:
+    def __init__(
+        self, max_s: float, min_s: float = DEFAULT_MIN_TIMEOUT_S, initial_s: float | None = None
+    ) -> None:
         if not 0.0 < min_s <= max_s:
             raise ValueError(f"need 0 < min_s <= max_s, got {min_s}, {max_s}")
         self.min_s = min_s
         self.max_s = max_s
+        self.initial_s = max_s if initial_s is None else initial_s
         self.srtt_s: float | None = None
         self.rttvar_s = 0.0
 
@@ -50,6 +56,6 @@ class RetransmitTimeout:
     def timeout_s(self, attempt: int = 1) -> float:
         """The wait after the ``attempt``-th send of a message (1: the first), seconds."""
         if self.srtt_s is None:
-            return self.max_s
+            return self.initial_s
         base = min(max(self.srtt_s + 4.0 * self.rttvar_s, self.min_s), self.max_s)
         return min(base * 2.0 ** max(0, attempt - 1), self.max_s)

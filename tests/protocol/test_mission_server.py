@@ -127,6 +127,25 @@ def test_upload_resends_request_on_timeout_then_gives_up_keeping_the_old_mission
     assert server.get_timer() is None
 
 
+def test_over_a_link_slower_than_the_item_timeout_requests_wait_for_the_round_trip() -> None:
+    # With a 0.4 s round trip each request went out again at 0.25 s, drew a second copy
+    # of the item, and both ends spent their retries on copies (1 % of 2-item uploads
+    # failed over 200 ms each way at 20 % loss; 0.2 % now).
+    server = new_server()
+    items = make_items(2)
+    server.handle_message(count(2), 0.0)
+    server.handle_message(item(items[0]), 0.4)
+    server.handle_message(item(items[1]), 0.8)
+    assert acks(server.take_messages()) == [mavlink.MAV_MISSION_ACCEPTED]
+    server.handle_message(count(2), 2.0)
+    wait_s = server.get_timer() - 2.0  # type: ignore[operator]
+    assert 0.4 < wait_s <= 6 * server.item_timeout_s
+    # A new server, before any round trip, waits the protocol's 250 ms.
+    fresh = new_server()
+    fresh.handle_message(count(2), 2.0)
+    assert fresh.get_timer() == pytest.approx(2.0 + fresh.item_timeout_s)
+
+
 def test_upload_is_atomic_a_rejected_item_keeps_the_old_mission() -> None:
     server = with_mission(2)
     old = server.items

@@ -159,3 +159,19 @@ def test_a_reordered_burst_seconds_behind_is_no_reboot() -> None:
     assert [r.time_s for r in readings] == [106.0, 106.0, 106.0, 106.2]
     view.handle_message(position(1, 102_000), 1.1 + REBOOT_CONFIRM_S)  # a late straggler
     assert view.take_events() == [] and view.sim_time_s == 106.2
+
+
+def test_telemetry_keeps_a_vehicle_online_through_lost_heartbeats() -> None:
+    # At 1 Hz two heartbeats lost in a row (4 % of the time at 20 % loss each way) made
+    # a vehicle whose positions and readings kept coming "lost" for a moment.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 10.0)
+    view.take_events()
+    for now_s in (11.0, 12.0, 13.0, 14.0):
+        view.handle_message(position(1, int(now_s * 1000)), now_s)
+        view.handle_timer(now_s + 0.5)
+    assert view.take_events() == [] and view.online() == [1]
+    view.handle_timer(17.0)  # silent for 3 s: lost
+    assert view.take_events() == [VehicleLost(1, 17.0)]
+    view.handle_message(position(1, 17_500), 17.5)  # telemetry does not find it again
+    assert view.online() == []
