@@ -97,6 +97,7 @@ class _Vehicle:
     passed: dict[int, WaypointLike] = field(default_factory=dict)
     sent: dict[int, WaypointLike] = field(default_factory=dict)
     failures: int = 0
+    resends: int = 0
     progress: _Progress | None = None
 
     def strip_passed(self, plan: tuple[WaypointLike, ...]) -> tuple[WaypointLike, ...]:
@@ -164,6 +165,10 @@ class Dispatcher:
 
     def failures(self, system_id: int) -> int:
         return self._vehicle(system_id).failures
+
+    def resends(self, system_id: int) -> int:
+        """Messages of uploads to the vehicle sent again (a lossy link's price)."""
+        return self._vehicle(system_id).resends
 
     # -- what the GCS wants -------------------------------------------------------
     def want(self, system_id: int, plan: tuple[WaypointLike, ...]) -> None:
@@ -265,9 +270,11 @@ class Dispatcher:
             uploads.append(Upload(system_id, vehicle.in_flight))
         return uploads
 
-    def upload_done(self, system_id: int, ok: bool, now_s: float) -> None:
-        """The upload in flight to ``system_id`` ended; ``ok`` if the vehicle accepted it."""
+    def upload_done(self, system_id: int, ok: bool, now_s: float, resends: int = 0) -> None:
+        """The upload in flight to ``system_id`` ended; ``ok`` if the vehicle accepted it,
+        after ``resends`` messages sent again."""
         vehicle = self._vehicle(system_id)
+        vehicle.resends += resends
         sent = vehicle.in_flight
         if sent is None:
             return

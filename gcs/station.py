@@ -342,7 +342,7 @@ class GroundStation(Node):
 
     def _on_client_event(self, sid: int, event: Any, now_s: float) -> None:
         if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
-            self.dispatcher.upload_done(sid, event.ok, now_s)
+            self.dispatcher.upload_done(sid, event.ok, now_s, event.resends)
             if not event.ok:
                 self._log(self.sim_time_s, UploadFailed(sid, event.result.name, len(event.items)))
 
@@ -497,6 +497,7 @@ class GroundStation(Node):
             },
             "waypoints_sent": {str(s): self.dispatcher.waypoints_sent(s) for s in sids},
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
+            "upload_resends": {str(s): self.dispatcher.resends(s) for s in sids},
             "signing": self._signing_report(),
             "signing_notices": list(self.signing_notices),
         }
