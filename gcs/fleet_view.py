@@ -34,6 +34,9 @@ from protocol.service import Microservice
 REBOOT_STEP_S = 2.0
 #: Station-clock seconds a vehicle's timestamps must stay that far behind to be a reboot.
 REBOOT_CONFIRM_S = 1.0
+#: A vehicle's track holds at most this many points: a full one keeps every other point
+#: and is thinned from then on (a soak of 4 mission hours grew it by 2 MB an hour).
+MAX_TRACK_POINTS = 8192
 
 
 @dataclass(frozen=True)
@@ -131,8 +134,10 @@ class VehicleView:
     starboard_alert: bool = False
     heading_offset_deg: float = 0.0
     distance_flown_m: float = 0.0
-    #: (time_s, north_m, east_m) at each position report, for the path plots.
+    #: (time_s, north_m, east_m) at each position report, for the path plots: one per
+    #: ``track_period_s`` times ``track_thinning`` (doubled each time the track is full).
     track: list[tuple[float, float, float]] = field(default_factory=list)
+    track_thinning: int = 1
 
 
 class FleetView(Microservice):
@@ -143,7 +148,8 @@ class FleetView(Microservice):
     origin : GeoOrigin
         The mission's origin of the local NED frame.
     track_period_s : float
-        Keep one track point per vehicle per this many seconds of vehicle time.
+        Keep one track point per vehicle per this many seconds of vehicle time (twice,
+        four times... as many once a track has held ``MAX_TRACK_POINTS``).
     """
 
     def __init__(self, origin: GeoOrigin, track_period_s: float = 1.0) -> None:
@@ -197,8 +203,13 @@ class FleetView(Microservice):
         view.ground_speed_mps = math.hypot(msg.vx, msg.vy) / 100.0
         if msg.hdg != 65535:
             view.heading_deg = msg.hdg / 100.0
-        if not view.track or time_s - view.track[-1][0] >= self.track_period_s:
-            view.track.append((time_s, north_m, east_m))
+        track = view.track
+        if not track or time_s - track[-1][0] >= self.track_period_s * view.track_thinning:
+            track.append((time_s, north_m, east_m))
+            if len(track) >= MAX_TRACK_POINTS:
+                # Hours of flight: keep every other point, and from now on half as many.
+                del track[1::2]
+                view.track_thinning *= 2
 
     def handle_primary_sensor(self, msg: MAVLinkMessage, now_s: float) -> None:
         view = self._known(msg, now_s)

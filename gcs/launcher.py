@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -51,6 +52,15 @@ class RunOutcome:
     scores: list[TargetScore]
 
 
+@dataclass(frozen=True)
+class LockstepParts:
+    """What a lockstep run is made of, for a watcher between steps (read, never change)."""
+
+    station: GroundStation
+    host: FleetHost
+    network: LockstepNetwork
+
+
 @dataclass
 class LockstepFlight:
     """A lockstep run before anything is written: the station, the truth and the wall time."""
@@ -71,6 +81,7 @@ def fly_lockstep(
     signing_key: SigningKey | None = None,
     link: LinkProfile = PERFECT,
     link_seed: int | None = None,
+    on_step: Callable[[LockstepParts], None] | None = None,
 ) -> LockstepFlight:
     """Fly the mission in-process in lockstep, deterministic for the seed; write nothing.
 
@@ -84,7 +95,8 @@ def fly_lockstep(
     signs and verifies, its stamps following the network's clock from the
     signing epoch (no wall clock: the run stays a function of its seed).
     ``link`` impairs every link of the network both ways (simulated seconds),
-    its draws seeded by ``link_seed`` (default: the run seed).
+    its draws seeded by ``link_seed`` (default: the run seed). ``on_step`` is
+    called after every control step with the parts (a soak watches them).
     """
     host = FleetHost(mission, seed=seed)
     plan = mission.plan()
@@ -112,6 +124,7 @@ def fly_lockstep(
     dt = host.control_dt_s
     next_status = start
     limit_s = mission.search.time_limit_s + 10 * dt
+    parts = LockstepParts(station, host, network)
     with serving(station, view) as live:
         while not station.finished and host.time_s < limit_s:
             t = host.time_s + dt
@@ -122,6 +135,8 @@ def fly_lockstep(
                 print(station.status_line(), file=status, flush=True)
             if live is not None:
                 live.publish()
+            if on_step is not None:
+                on_step(parts)
     return LockstepFlight(station, host.truth(), time.monotonic() - start)
 
 

@@ -241,6 +241,11 @@ class MissionClient(Microservice):
         """True while an operation is in progress or queued."""
         return self._active is not None or bool(self._queue)
 
+    @property
+    def active_token(self) -> int | None:
+        """The token of the operation in progress, or None."""
+        return None if self._active is None else self._active.token
+
     def upload(
         self, items: Sequence[MissionItem], now_s: float, *, mission_type: int = MISSION
     ) -> int:

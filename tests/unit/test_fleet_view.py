@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
+
 from gcs.fleet_view import (
+    MAX_TRACK_POINTS,
     REBOOT_CONFIRM_S,
     FleetView,
     SensorReading,
@@ -175,3 +178,17 @@ def test_telemetry_keeps_a_vehicle_online_through_lost_heartbeats() -> None:
     assert view.take_events() == [VehicleLost(1, 17.0)]
     view.handle_message(position(1, 17_500), 17.5)  # telemetry does not find it again
     assert view.online() == []
+
+
+def test_a_track_of_many_hours_is_thinned_and_never_holds_more_than_its_bound() -> None:
+    # A 4-hour soak grew the tracks by 2 MB an hour: one point a second, kept for ever.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    hours_s = 3 * MAX_TRACK_POINTS
+    for t_s in range(hours_s):
+        view.handle_message(position(1, t_s * 1000), t_s / 1000.0)
+    track = view.vehicles[1].track
+    assert len(track) <= MAX_TRACK_POINTS
+    times = [t for t, _, _ in track]
+    assert times == sorted(times) and times[0] == 0.0 and times[-1] >= hours_s - 4
+    assert max(b - a for a, b in itertools.pairwise(times)) <= 4.0
