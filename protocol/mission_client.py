@@ -30,7 +30,11 @@ the protocol's timeout, doubled on each re-send): over a fast link that
 loses datagrams, a lost COUNT or final ACK costs a few round trips, not
 1.5 s each (``rtt``; measured in the station's clock). A vehicle
 that requests the same item again is served again, and each such re-request
-counts as a retry of that item, as in MAVSDK. Duplicated and stale messages
+counts as a retry of that item, as in MAVSDK. An item sent three times with
+no answer at all starts the upload again from ``MISSION_COUNT`` (twice at
+most, the retries still counted): a vehicle that gave the upload up, its
+``MISSION_ACK`` CANCELLED lost, ignores items, and the client spent its
+whole budget on them. Duplicated and stale messages
 are ignored: a ``MISSION_ACK`` ACCEPTED where none can be due (an upload
 before its last item was sent, a download), and a late copy of the ACK that
 ended the previous operation (the same frame: ``protocol.service.frame_id``),
@@ -59,6 +63,10 @@ MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_ITEM_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 5
+#: An upload whose last item was re-sent this many times with no answer starts again from
+#: MISSION_COUNT (at most MAX_RESTARTS times), within the same retry budget.
+RESTART_AFTER_RESENDS = 2
+MAX_RESTARTS = 2
 
 
 class MissionResult(enum.Enum):
@@ -194,6 +202,7 @@ class _Op:
     sent_once_s: float | None = None
     received: list[MissionItem] = field(default_factory=list)
     resends: int = 0
+    restarts: int = 0  # upload: times started again from the count
 
 
 class MissionClient(Microservice):
@@ -304,10 +313,18 @@ class MissionClient(Microservice):
         op.resends += 1
         if op.step is _Step.SEND_COUNT:
             self._send_count(op, now_s)
-        elif op.step is _Step.SEND_ITEMS:
+        elif op.step is _Step.SEND_ITEMS and (
+            op.attempts <= RESTART_AFTER_RESENDS or op.restarts >= MAX_RESTARTS
+        ):
             # The vehicle drives the upload; re-sending our last item makes it
             # ask again (or ACK again, if its ACK for the last item was lost).
             self._send_item(op, op.next_seq - 1, now_s)
+        elif op.step is _Step.SEND_ITEMS:
+            # Still no answer: the vehicle may have given the upload up (its
+            # CANCELLED lost), and then ignores items. Start again from the count.
+            op.restarts += 1
+            op.step, op.next_seq = _Step.SEND_COUNT, 0
+            self._send_count(op, now_s)
         elif op.step is _Step.REQUEST_LIST:
             self._send_request_list(op, now_s)
         elif op.step is _Step.REQUEST_ITEMS:

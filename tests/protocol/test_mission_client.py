@@ -364,6 +364,28 @@ def test_upload_mission_timeout_after_send_mission_item() -> None:
     assert done(client) == [] and not client.busy
 
 
+def test_an_upload_the_vehicle_stopped_answering_starts_again_from_the_count() -> None:
+    # A vehicle that gave the upload up (its CANCELLED lost) ignores items: the client sent
+    # its item five more times, 1.5 s apart, and failed the plan after 9 s.
+    client = new_client()
+    items = make_items(2)
+    client.upload(items, 0.0)
+    client.handle_message(request_int(0), 0.1)
+    client.take_messages()
+    for _ in range(2):
+        expire(client)
+        assert all(is_item(m, items[0]) for m in client.take_messages())
+    expire(client)
+    assert [m.get_type() for m in client.take_messages()] == ["MISSION_COUNT"]
+    t = client.get_timer()
+    assert t is not None
+    for seq in range(2):
+        client.handle_message(request_int(seq), t)
+    client.handle_message(ack(mavlink.MAV_MISSION_ACCEPTED), t)
+    (result,) = done(client)
+    assert result.ok and result.resends == 3
+
+
 def test_upload_mission_resends_last_item_when_the_ack_is_lost() -> None:
     client = new_client()
     items = make_items(2)
