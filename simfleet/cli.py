@@ -230,6 +230,10 @@ def _up(args: argparse.Namespace) -> int:
         raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    try:
+        link = link_profile(args)
+    except LinkOptionError as exc:
+        raise UsageError(str(exc)) from None
     outputs = []
     for text in args.out or ["127.0.0.1:14550"]:
         try:
@@ -253,10 +257,6 @@ def _up(args: argparse.Namespace) -> int:
     highest_id = max(ids) if ids else args.n or mission.swarm.size
     if not 0 < args.base_port <= 65535 - highest_id:
         raise UsageError(f"--base-port: out of range: {args.base_port}")
-    try:
-        link = link_profile(args)
-    except LinkOptionError as exc:
-        raise UsageError(str(exc)) from None
     try:
         key = key_option(args.signing_key_file, _warn)
     except KeyFileError as exc:

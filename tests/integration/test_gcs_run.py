@@ -147,6 +147,8 @@ PAPER = str(ROOT / "missions" / "paper.yaml")
         # (Each with a second bad option, so that code taking the first value stops there.)
         (["run", PAPER, "--speedup", "inf", "--seed", "1"], "--speedup"),
         (["serve", "--mission", PAPER, "--wait-s", "nan", "--listen", "nowhere"], "--wait-s"),
+        (["run", PAPER, "--link-loss", "2", "--http", "nowhere"], "--link-loss"),
+        (["run", PAPER, "--lockstep", "--link-jitter-ms", "-1", "--http", "x"], "--link-jitter-ms"),
     ],
 )
 def test_bad_numbers_on_the_command_line_are_one_line_exit_2(

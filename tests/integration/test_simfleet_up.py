@@ -423,3 +423,18 @@ def test_usage_errors_are_one_line_and_exit_2(
     assert "bogus_key" in procs["malformed mission"].stderr[0]
     assert "cannot open UDP" in procs["port in use"].stderr[0]
     assert "--out nowhere" in procs["bad --out"].stderr[0]
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("--link-loss", "1.5"), ("--link-duplicate", "-0.1"), ("--link-latency-ms", "nan"),
+     ("--link-jitter-ms", "20000"), ("--link-seed", "-3")],
+)  # fmt: skip
+def test_a_faulty_link_option_out_of_range_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str
+) -> None:
+    # (The base port is out of range too: a fleet that took the value stops there.)
+    mission = str(write_mission(tmp_path))
+    assert main(["up", "--mission", mission, option, value, "--base-port", "65535"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"simfleet: {option}: ")
