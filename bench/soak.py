@@ -16,7 +16,7 @@ operation of a station's mission client still open at the next sample (one
 lasts seconds), or a vehicle's upload open at two samples with nothing
 committed or failed between. At the end it prints the samples, the link's
 counts, the memory slope (least squares over the samples after the first
-quarter, MB per mission hour; "flat" below ``--flat-mb-per-h``) and, with
+quarter's, MB per mission hour; "flat" below ``--flat-mb-per-h``) and, with
 tracemalloc, the ten source lines whose allocations grew most since the
 first quarter. An exception ends the run with it; the exit status is 1 if a
 transfer was stuck, a node dropped frames it could not encode or decode, or
@@ -99,6 +99,7 @@ class Watch:
     #: Each vehicle: (commits + failed uploads) at the last sample, if uploading then.
     open_uploads: dict[int, int] = field(default_factory=dict)
     baseline: Any = None
+    baseline_index: int | None = None
     quarter_s: float = 0.0
     parts: LockstepParts | None = None
 
@@ -116,8 +117,11 @@ class Watch:
             counters.sent, counters.lost,
         )  # fmt: skip
         self.samples.append(sample)
-        if self.trace and self.baseline is None and now_s >= self.quarter_s:
-            self.baseline = tracemalloc.take_snapshot()
+        if self.baseline_index is None and now_s >= self.quarter_s:
+            # The slope starts after this sample: the snapshot itself takes ~30 MB of RSS.
+            self.baseline_index = len(self.samples)
+            if self.trace:
+                self.baseline = tracemalloc.take_snapshot()
 
     def _check_transfers(self, parts: LockstepParts, now_s: float) -> None:
         ops = {}
@@ -221,7 +225,7 @@ def main() -> int:
           f"upload failures {sum(report['upload_failures'].values())}, "
           f"resends {sum(report['upload_resends'].values())}")  # fmt: skip
 
-    later = [s for s in watch.samples if s.mission_s >= watch.quarter_s]
+    later = watch.samples[watch.baseline_index or 0 :]
     rss_slope = slope_mb_per_h(later, "rss_mb")
     flat = abs(rss_slope) < args.flat_mb_per_h
     line = f"memory after the first quarter: RSS {rss_slope:+.2f} MB/h"
