@@ -35,7 +35,7 @@ REBOOT_STEP_S = 2.0
 #: Station-clock seconds a vehicle's timestamps must stay that far behind to be a reboot.
 REBOOT_CONFIRM_S = 1.0
 #: A vehicle's track holds at most this many points: a full one keeps every other point
-#: and is thinned from then on (a soak of 4 mission hours grew it by 2 MB an hour).
+#: and is thinned from then on (kept whole, four tracks grew by 2 MB a mission hour).
 MAX_TRACK_POINTS = 8192
 
 
