@@ -11,9 +11,12 @@ vehicles' own clock (``time_boot_ms``), so a sped-up fleet ends sooner.
 Each vehicle's clock is the newest ``time_boot_ms`` of any message it sent (position,
 sensor, proximity, attitude, system time), so nothing the station decides on a reading
 is stamped before that reading. A clock that runs backwards by more than
-:data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
-on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
-time never freezes or runs back.
+:data:`REBOOT_STEP_S`, and stays behind for :data:`REBOOT_CONFIRM_S` of the station's
+clock, is a reboot: the view raises :class:`VehicleRebooted` and from then on counts that
+vehicle's clock from the fleet's mission time at the reboot, so mission time never
+freezes or runs back. (One message far behind is no proof: a jittery link reorders a
+burst of telemetry, e.g. a sped-up fleet catching up, by seconds of the vehicle's clock.
+While unconfirmed, such messages are stamped with the vehicle's newest time.)
 
 Every STATUSTEXT a vehicle sends (its failsafe, a refused upload, an avoidance
 manoeuvre) is a :class:`StatusText` event, stamped with the vehicle's clock; a
@@ -33,6 +36,11 @@ from protocol.service import Microservice
 #: A vehicle timestamp this much older than the newest one seen from the same vehicle
 #: means it rebooted, seconds; smaller steps back are datagrams reordered on the way.
 REBOOT_STEP_S = 2.0
+#: Station-clock seconds a vehicle's timestamps must stay that far behind to be a reboot.
+REBOOT_CONFIRM_S = 1.0
+#: A vehicle's track holds at most this many points: a full one keeps every other point
+#: and is thinned from then on (kept whole, four tracks grew by 2 MB a mission hour).
+MAX_TRACK_POINTS = 8192
 
 
 @dataclass(frozen=True)
@@ -141,6 +149,8 @@ class VehicleView:
     time_s: float | None = None
     time_boot_s: float | None = None
     clock_offset_s: float = 0.0
+    #: Station clock when its timestamps fell far behind (a reboot unless they catch up).
+    behind_since_s: float | None = None
     north_m: float | None = None
     east_m: float | None = None
     alt_m: float | None = None
@@ -153,8 +163,10 @@ class VehicleView:
     starboard_alert: bool = False
     heading_offset_deg: float = 0.0
     distance_flown_m: float = 0.0
-    #: (time_s, north_m, east_m) at each position report, for the path plots.
+    #: (time_s, north_m, east_m) at each position report, for the path plots: one per
+    #: ``track_period_s`` times ``track_thinning`` (doubled each time the track is full).
     track: list[tuple[float, float, float]] = field(default_factory=list)
+    track_thinning: int = 1
 
 
 class FleetView(Microservice):
@@ -165,7 +177,8 @@ class FleetView(Microservice):
     origin : GeoOrigin
         The mission's origin of the local NED frame.
     track_period_s : float
-        Keep one track point per vehicle per this many seconds of vehicle time.
+        Keep one track point per vehicle per this many seconds of vehicle time (twice,
+        four times... as many once a track has held ``MAX_TRACK_POINTS``).
     """
 
     def __init__(self, origin: GeoOrigin, track_period_s: float = 1.0) -> None:
@@ -178,7 +191,9 @@ class FleetView(Microservice):
         #: position cannot be either: GLOBAL_POSITION_INT carries integers).
         self.dropped_readings = 0
         # Link health is the protocol's watchdog (lost after 3 s of silence); the view
-        # only turns its peer events into vehicle events.
+        # only turns its peer events into vehicle events. Any telemetry of a vehicle
+        # counts as hearing it: at 1 Hz, two heartbeats lost in a row (4 % of the
+        # time at 20 % loss) made a vehicle streaming at 5 Hz "lost" for a moment.
         self._watchdog = LinkWatchdog()
 
     @property
@@ -191,7 +206,7 @@ class FleetView(Microservice):
         return sorted(sid for sid in self.vehicles if self._watchdog.is_alive(sid))
 
     def last_heard_s(self) -> float | None:
-        """When (GCS clock) the last heartbeat of any vehicle came, or None."""
+        """When (GCS clock) any vehicle was last heard, or None."""
         heard = [
             p.last_heard_s for (sid, _), p in self._watchdog.peers.items() if sid in self.vehicles
         ]
@@ -217,8 +232,13 @@ class FleetView(Microservice):
         view.ground_speed_mps = math.hypot(msg.vx, msg.vy) / 100.0
         if msg.hdg != 65535:
             view.heading_deg = msg.hdg / 100.0
-        if not view.track or time_s - view.track[-1][0] >= self.track_period_s:
-            view.track.append((time_s, north_m, east_m))
+        track = view.track
+        if not track or time_s - track[-1][0] >= self.track_period_s * view.track_thinning:
+            track.append((time_s, north_m, east_m))
+            if len(track) >= MAX_TRACK_POINTS:
+                # Hours of flight: keep every other point, and from now on half as many.
+                del track[1::2]
+                view.track_thinning *= 2
 
     def handle_primary_sensor(self, msg: MAVLinkMessage, now_s: float) -> None:
         view = self._known(msg, now_s)
@@ -309,13 +329,20 @@ class FleetView(Microservice):
         time_boot_s = time_boot_ms / 1000.0
         last_s = view.time_boot_s
         if last_s is not None and time_boot_s < last_s - REBOOT_STEP_S:
+            if view.behind_since_s is None:
+                view.behind_since_s = now_s
+            if now_s - view.behind_since_s < REBOOT_CONFIRM_S:
+                return view.time_s or 0.0  # reordered, or a reboot not yet sure
             # Restarted: its clock resumes from the fleet's mission time, so no decision
             # is stamped before one already taken.
+            view.behind_since_s = None
             view.clock_offset_s = self.sim_time_s - time_boot_s
             self._emit(VehicleRebooted(view.system_id, now_s, last_s, time_boot_s))
             view.time_boot_s = time_boot_s
-        elif last_s is None or time_boot_s > last_s:
-            view.time_boot_s = time_boot_s
+        else:
+            view.behind_since_s = None
+            if last_s is None or time_boot_s > last_s:
+                view.time_boot_s = time_boot_s
         time_s = time_boot_s + view.clock_offset_s
         view.time_s = max(time_s, view.time_s or 0.0)
         return time_s
@@ -341,7 +368,7 @@ class FleetView(Microservice):
                 self._emit(VehicleLost(sid, event.now_s))
 
     def heard_s(self, system_id: int) -> float | None:
-        """When (GCS clock) vehicle ``system_id``'s last heartbeat came, or None."""
+        """When (GCS clock) vehicle ``system_id`` was last heard (heartbeat or telemetry)."""
         peer = self._watchdog.peers.get((system_id, 1))
         return None if peer is None else peer.last_heard_s
 
@@ -349,4 +376,7 @@ class FleetView(Microservice):
         """The view of the vehicle that sent ``msg``; telemetry before a heartbeat is ignored."""
         if msg.get_srcComponent() != 1:
             return None
-        return self.vehicles.get(msg.get_srcSystem())
+        view = self.vehicles.get(msg.get_srcSystem())
+        if view is not None:
+            self._watchdog.heard(view.system_id, 1, now_s)
+        return view

@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from protocol.links.options import LinkOptionError, add_link_options, link_profile
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import Mission, MissionFileError, load_mission
 from protocol.signing import KeyFileError, key_option
@@ -213,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="without a key, take the first key a SETUP_SIGNING brings (trust on first use)",
     )
     up.add_argument("--quiet", action="store_true", help="no endpoint list or status lines")
+    add_link_options(up, "every datagram the fleet sends and receives")
     up.set_defaults(run=_up)
     return parser
 
@@ -228,6 +230,10 @@ def _up(args: argparse.Namespace) -> int:
         raise UsageError(f"--speedup: must be positive and finite, got {args.speedup}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    try:
+        link = link_profile(args)
+    except LinkOptionError as exc:
+        raise UsageError(str(exc)) from None
     outputs = []
     for text in args.out or ["127.0.0.1:14550"]:
         try:
@@ -265,6 +271,8 @@ def _up(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         signing_key=key,
         accept_signing_setup=args.accept_signing_setup,
+        link=link,
+        link_seed=host.seed if args.link_seed is None else args.link_seed,
     )
     try:
         status = run_up(host, options)

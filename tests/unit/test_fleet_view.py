@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
+
 from gcs.fleet_view import (
+    MAX_TRACK_POINTS,
+    REBOOT_CONFIRM_S,
     FleetView,
     SensorReading,
     StatusText,
@@ -128,19 +132,21 @@ def test_mission_time_is_the_newest_of_all_the_vehicles_timestamps() -> None:
     assert late.time_s == 10.6 and view.sim_time_s == 11.0
 
 
-def test_a_vehicle_clock_running_backwards_is_a_reboot_and_mission_time_runs_on() -> None:
+def test_a_vehicle_clock_staying_behind_is_a_reboot_and_mission_time_runs_on() -> None:
     view = FleetView(ORIGIN)
     view.handle_message(heartbeat(1), 0.0)
     view.handle_message(position(1, 100_000), 1.0)
     view.take_events()
     view.handle_message(position(1, 1_000), 2.0)
-    assert view.take_events() == [VehicleRebooted(1, 2.0, 100.0, 1.0)]
+    assert view.take_events() == []  # one message behind proves nothing yet
+    view.handle_message(position(1, 2_000), 2.0 + REBOOT_CONFIRM_S)
+    assert view.take_events() == [VehicleRebooted(1, 2.0 + REBOOT_CONFIRM_S, 100.0, 2.0)]
     assert view.sim_time_s == 100.0
     view.handle_message(position(1, 5_000), 6.0)
     view.handle_message(sensor(1, 5_200), 6.1)
     (reading,) = view.take_events()
     # The vehicle's clock resumes from the mission time at the reboot.
-    assert view.sim_time_s == 104.2 and reading.time_s == 104.2
+    assert view.sim_time_s == 103.2 and reading.time_s == 103.2
 
 
 def test_statustext_is_an_event_on_the_vehicles_clock_and_ignored_before_a_heartbeat() -> None:
@@ -157,3 +163,49 @@ def test_statustext_is_an_event_on_the_vehicles_clock_and_ignored_before_a_heart
         StatusText(3, 42.0, mavlink.MAV_SEVERITY_WARNING, "WARNING", "Avoiding"),
         StatusText(3, 42.0, 9, "9", "odd"),
     ]
+
+
+def test_a_reordered_burst_seconds_behind_is_no_reboot() -> None:
+    # A sped-up fleet catching up sends seconds of telemetry at once; jitter shuffles it.
+    # The station took the first message 5 s behind for a reboot: the vehicle's clock
+    # jumped on and its plan was sent again.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.take_events()
+    for now_s, stamp_ms in [(1.0, 106_000), (1.01, 101_000), (1.02, 103_500), (1.1, 106_200)]:
+        view.handle_message(sensor(1, stamp_ms), now_s)
+    readings = view.take_events()
+    assert [type(e) for e in readings] == [SensorReading] * 4
+    assert [r.time_s for r in readings] == [106.0, 106.0, 106.0, 106.2]
+    view.handle_message(position(1, 102_000), 1.1 + REBOOT_CONFIRM_S)  # a late straggler
+    assert view.take_events() == [] and view.sim_time_s == 106.2
+
+
+def test_telemetry_keeps_a_vehicle_online_through_lost_heartbeats() -> None:
+    # At 1 Hz two heartbeats lost in a row (4 % of the time at 20 % loss each way) made
+    # a vehicle whose positions and readings kept coming "lost" for a moment.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 10.0)
+    view.take_events()
+    for now_s in (11.0, 12.0, 13.0, 14.0):
+        view.handle_message(position(1, int(now_s * 1000)), now_s)
+        view.handle_timer(now_s + 0.5)
+    assert view.take_events() == [] and view.online() == [1]
+    view.handle_timer(17.0)  # silent for 3 s: lost
+    assert view.take_events() == [VehicleLost(1, 17.0)]
+    view.handle_message(position(1, 17_500), 17.5)  # telemetry does not find it again
+    assert view.online() == []
+
+
+def test_a_track_of_many_hours_is_thinned_and_never_holds_more_than_its_bound() -> None:
+    # A 4-hour soak grew the tracks by 2 MB an hour: one point a second, kept for ever.
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    hours_s = 3 * MAX_TRACK_POINTS
+    for t_s in range(hours_s):
+        view.handle_message(position(1, t_s * 1000), t_s / 1000.0)
+    track = view.vehicles[1].track
+    assert len(track) <= MAX_TRACK_POINTS
+    times = [t for t, _, _ in track]
+    assert times == sorted(times) and times[0] == 0.0 and times[-1] >= hours_s - 4
+    assert max(b - a for a, b in itertools.pairwise(times)) <= 4.0
