@@ -36,6 +36,7 @@ from gcs.fleet_view import (
     VehicleRebooted,
     WaypointReached,
 )
+from gcs.id_clash import ClashWatch, SystemIdClash
 from gcs.layers import layer_offset_m
 from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
 from protocol.commands import CommandClient
@@ -165,6 +166,7 @@ class GroundStation(Node):
     ) -> None:
         self.plan = plan
         self.fleet = FleetView(plan.origin)
+        self.clash_watch = ClashWatch(plan.origin)
         self.commands = CommandClient()
         self.stream_rates_hz = dict(stream_rates_hz or {})
         super().__init__(
@@ -173,6 +175,7 @@ class GroundStation(Node):
             [
                 HeartbeatEmitter(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
                 self.fleet,
+                self.clash_watch,
                 self.commands,
             ],
             signing=signing,
@@ -203,6 +206,9 @@ class GroundStation(Node):
         self.signed_systems: dict[int, None] = {}
         self._told_signed = 0
         self._mismatch_since_s: float | None = None
+        #: Every system id clash so far, as report.json lists them (mission times).
+        self.id_clashes: list[dict[str, Any]] = []
+        self._clash_records: dict[int, dict[str, Any]] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -216,6 +222,7 @@ class GroundStation(Node):
             and data[5] not in self.signed_systems
         ):
             self.signed_systems[data[5]] = None
+        self.clash_watch.address = addr
         super().receive_datagram(data, addr, now_s)
         self._collect()
 
@@ -273,13 +280,15 @@ class GroundStation(Node):
             self._check_signing(now_s)
             if self.finished:
                 return
+        self._check_clashes(now_s)
         t = self.sim_time_s
         self._watch_progress(t)
-        for sid in self.fleet.online():
-            if sid in self.clients:
-                plan = self.strategy.next_waypoints(sid, t, self.lookahead)
-                self.dispatcher.want(sid, tuple(plan))
-        for upload in self.dispatcher.take_uploads(now_s, set(self.fleet.online())):
+        clients = self.clients
+        tasked = [s for s in self.fleet.online() if s in clients and not self._clash(s)]
+        for sid in tasked:
+            plan = self.strategy.next_waypoints(sid, t, self.lookahead)
+            self.dispatcher.want(sid, tuple(plan))
+        for upload in self.dispatcher.take_uploads(now_s, set(tasked)):
             self._upload(upload.system_id, upload.waypoints, now_s)
         for decision in self.strategy.take_events():
             self._log(decision.now_s, decision)
@@ -324,6 +333,49 @@ class GroundStation(Node):
         elif now_s - self._mismatch_since_s >= ROLL_CALL_S:
             self._end(SIGNING_MISMATCH, self.sim_time_s)
 
+    def _clash(self, sid: int) -> bool:
+        return self.clash_watch.detector.clashing(sid)
+
+    def _check_clashes(self, now_s: float) -> None:
+        """Start and end system id clashes; ask the systems that need it for their uids.
+
+        A clashing vehicle is handed to the strategy as lost (its role and ground go to
+        the others) and is sent nothing; when the clash ends it is found again.
+        """
+        detector = self.clash_watch.detector
+        t = self.sim_time_s
+        for event in detector.update(now_s):
+            self._log(t, event)
+            sid = event.system_id
+            if isinstance(event, SystemIdClash):
+                self._clash_records[sid] = record = {
+                    "system_id": sid,
+                    "since_s": round(t, 2),
+                    "ended_s": None,
+                    "evidence": list(event.evidence),
+                    "addresses": list(event.addresses),
+                }
+                self.id_clashes.append(record)
+                if sid in self.clients:
+                    self.strategy.vehicle_lost(sid, t)
+            else:
+                self._clash_records.pop(sid)["ended_s"] = round(t, 2)
+                if sid in self.clients and sid in self.fleet.online():
+                    self.strategy.vehicle_found(sid, t)
+        for sid in detector.uid_questions(now_s):
+            if sid in self.fleet.vehicles:
+                self.commands.send_long(
+                    sid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE,
+                    (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,), now_s=now_s,
+                )  # fmt: skip
+
+    def clash_warnings(self) -> list[str]:
+        """``WARNING system id 1 clash: uids 0x..., 0x... (not dispatched)``, one per clash."""
+        return [
+            f"WARNING system id {sid} clash: {'; '.join(record['evidence'])} (not dispatched)"
+            for sid, record in self._clash_records.items()
+        ]
+
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
 
@@ -350,7 +402,8 @@ class GroundStation(Node):
         t = self.sim_time_s
         if isinstance(event, SensorReading):
             self._log(event.time_s, event)
-            if event.system_id in self.clients:
+            # Whose reading it is cannot be told while two vehicles share the id.
+            if event.system_id in self.clients and not self._clash(event.system_id):
                 self.strategy.observe_reading(
                     event.system_id, event.time_s, event.north_m, event.east_m, event.fitness
                 )
@@ -374,7 +427,11 @@ class GroundStation(Node):
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleLost) and event.system_id in self.clients:
             self.strategy.vehicle_lost(event.system_id, t)
-        elif isinstance(event, VehicleFound) and event.system_id in self.clients:
+        elif (
+            isinstance(event, VehicleFound)
+            and event.system_id in self.clients
+            and not self._clash(event.system_id)
+        ):
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleRebooted) and event.system_id in self.clients:
             self.dispatcher.vehicle_rebooted(event.system_id)
@@ -388,7 +445,9 @@ class GroundStation(Node):
         # Once per second of a vehicle's clock is plenty (positions come at 1 Hz).
         for sid in self.fleet.online():
             view = self.fleet.vehicles[sid]
-            if sid not in self.clients or view.north_m is None or view.east_m is None:
+            if sid not in self.clients or self._clash(sid):
+                continue
+            if view.north_m is None or view.east_m is None:
                 continue
             time_s = view.time_s or 0.0
             if time_s < self._watched_s.get(sid, -math.inf) + WATCH_PERIOD_S:
@@ -465,6 +524,7 @@ class GroundStation(Node):
             f"targets={len(targets)} pinpointed={pinned} "
             f"coverage={100 * self.strategy.coverage_fraction():5.1f}%{signing_text([self])}"
             + "".join(f"; {notice}" for notice in notices)
+            + "".join(f"; {warning}" for warning in self.clash_warnings())
         )
 
     def report(self, wall_time_s: float) -> dict[str, Any]:
@@ -499,6 +559,7 @@ class GroundStation(Node):
             "upload_failures": {str(s): self.dispatcher.failures(s) for s in sids},
             "signing": self._signing_report(),
             "signing_notices": list(self.signing_notices),
+            "id_clashes": [dict(record) for record in self.id_clashes],
         }
 
     def _signing_report(self) -> dict[str, Any] | None:

@@ -11,6 +11,7 @@ import argparse
 import logging
 import math
 import os
+import secrets
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -255,7 +256,9 @@ def _up(args: argparse.Namespace) -> int:
         key = key_option(args.signing_key_file, _warn)
     except KeyFileError as exc:
         raise UsageError(str(exc)) from None
-    host = FleetHost(mission, args.n, args.seed, ids)
+    # A random board serial per process: two processes hosting the same id answer
+    # AUTOPILOT_VERSION with different uids, so a station can tell them apart.
+    host = FleetHost(mission, args.n, args.seed, ids, board_serial=secrets.randbits(32))
     options = UpOptions(
         speedup=args.speedup,
         bind_host=args.bind,

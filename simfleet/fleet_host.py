@@ -41,6 +41,11 @@ class FleetHost:
         each vehicle starting where it would in the whole swarm.
     seed : int, optional
         Run seed (default: the mission's); draws random targets and turbulence.
+    board_serial : int, optional
+        This host's "board serial", 0..2**55: each vehicle's AUTOPILOT_VERSION uid is
+        ``board_serial * 256 + system_id``, so vehicles of two hosts (two `simfleet up`
+        processes) differ even when they share a system id. 0 (the default): the uid is
+        the system id, as before.
     """
 
     def __init__(
@@ -49,6 +54,8 @@ class FleetHost:
         size: int | None = None,
         seed: int | None = None,
         system_ids: Sequence[int] | None = None,
+        *,
+        board_serial: int = 0,
     ) -> None:
         self.mission = mission
         self.seed = mission.search.seed if seed is None else seed
@@ -64,7 +71,14 @@ class FleetHost:
         # vehicles stay in step (fewer wake-ups at a high speedup).
         phases = max(1, min(STREAM_PHASES, len(ids) // 10))
         self.vehicles = [
-            MavlinkVehicle(self.fleet, i, site, s, stream_phase=(i % phases) / phases)
+            MavlinkVehicle(
+                self.fleet,
+                i,
+                site,
+                s,
+                stream_phase=(i % phases) / phases,
+                uid=board_serial << 8 | s,
+            )
             for i, s in enumerate(ids)
         ]
         self._obstacles = world_of(mission, self.seed).obstacles

@@ -128,6 +128,9 @@ class MavlinkVehicle(Node):
         Mission origin and cruise altitude.
     stream_phase : float, optional
         0..1: each telemetry stream starts this fraction of its interval in.
+    uid : int, optional
+        The AUTOPILOT_VERSION ``uid`` (a board's serial number; default the system id).
+        Two vehicles answering as one system id tell themselves apart by it.
     """
 
     def __init__(
@@ -138,6 +141,7 @@ class MavlinkVehicle(Node):
         system_id: int | None = None,
         *,
         stream_phase: float = 0.0,
+        uid: int | None = None,
     ) -> None:
         self.fleet = fleet
         self.index = index
@@ -160,7 +164,10 @@ class MavlinkVehicle(Node):
         self._declare_params()
         param_server = ParamServer(self.params)
         self.commands = CommandServer(
-            AutopilotInfo(DEFAULT_CAPABILITIES | param_server.capabilities, uid=system_id),
+            AutopilotInfo(
+                DEFAULT_CAPABILITIES | param_server.capabilities,
+                uid=system_id if uid is None else uid,
+            ),
             streams=self.telemetry_streams,
             set_mission_current=self.mission.do_set_mission_current,
             providers={m.MAVLINK_MSG_ID_HOME_POSITION: lambda _req, _now: self._home()},
