@@ -13,7 +13,10 @@ sensor, proximity, attitude, system time), so nothing the station decides on a r
 is stamped before that reading. A clock that runs backwards by more than
 :data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
 on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
-time never freezes or runs back.
+time never freezes or runs back. A timestamp of the clock before the reboot that comes
+after it (a late datagram, or a second vehicle answering as the same system id, see
+:mod:`gcs.id_clash`) keeps that clock's own offset: it is no new reboot, and two clocks
+interleaved no longer push mission time on by their difference at every switch.
 """
 
 from __future__ import annotations
@@ -112,6 +115,8 @@ class VehicleView:
     time_s: float | None = None
     time_boot_s: float | None = None
     clock_offset_s: float = 0.0
+    #: The clock before the last reboot: its newest timestamp and its offset, seconds.
+    previous_clock_s: tuple[float, float] | None = None
     north_m: float | None = None
     east_m: float | None = None
     alt_m: float | None = None
@@ -265,9 +270,22 @@ class FleetView(Microservice):
         """Mission time of a vehicle timestamp; advances the vehicle's clock, notes a reboot."""
         time_boot_s = time_boot_ms / 1000.0
         last_s = view.time_boot_s
+        previous = view.previous_clock_s
+        if (
+            previous is not None
+            and last_s is not None
+            and time_boot_s > last_s + REBOOT_STEP_S
+            and time_boot_s >= previous[0] - REBOOT_STEP_S
+        ):
+            # The clock before the reboot: mission time on that clock's offset.
+            view.previous_clock_s = (max(previous[0], time_boot_s), previous[1])
+            time_s = time_boot_s + previous[1]
+            view.time_s = max(time_s, view.time_s or 0.0)
+            return time_s
         if last_s is not None and time_boot_s < last_s - REBOOT_STEP_S:
             # Restarted: its clock resumes from the fleet's mission time, so no decision
             # is stamped before one already taken.
+            view.previous_clock_s = (last_s, view.clock_offset_s)
             view.clock_offset_s = self.sim_time_s - time_boot_s
             self._emit(VehicleRebooted(view.system_id, now_s, last_s, time_boot_s))
             view.time_boot_s = time_boot_s

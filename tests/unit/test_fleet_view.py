@@ -140,3 +140,17 @@ def test_a_vehicle_clock_running_backwards_is_a_reboot_and_mission_time_runs_on(
     (reading,) = view.take_events()
     # The vehicle's clock resumes from the mission time at the reboot.
     assert view.sim_time_s == 104.2 and reading.time_s == 104.2
+
+
+def test_two_clocks_interleaved_are_one_reboot_and_mission_time_runs_at_their_pace() -> None:
+    # Two vehicles answering as system 1, booted 6 s apart (or late datagrams from before a
+    # reboot): every switch back to the older clock was a new reboot, and each pushed
+    # mission time on by 6 s (600 s of mission time in one wall second at 5 Hz each).
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.take_events()
+    for k in range(100):
+        view.handle_message(position(1, 10_000 + 200 * k), 1.0 + 0.2 * k)
+        view.handle_message(position(1, 4_000 + 200 * k), 1.1 + 0.2 * k)
+    assert [type(e) for e in view.take_events()] == [VehicleRebooted]
+    assert 29.0 <= view.sim_time_s <= 30.0
