@@ -53,6 +53,8 @@ EVIDENCE_WINDOW_S = 10.0
 JUMPS_FOR_CLASH = 2
 #: While a clash lasts, the station asks the system for its uid this often, seconds.
 UID_POLL_S = 2.0
+#: Evidence ageing out is looked for this often (new evidence at once), seconds.
+SWEEP_PERIOD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,6 @@ class _System:
     jump_text: str = ""
     clash_since_s: float | None = None
     asked_s: float = -math.inf
-    ask: bool = False
 
 
 class ClashDetector:
@@ -109,13 +110,19 @@ class ClashDetector:
     def __init__(self) -> None:
         self._systems: dict[int, _System] = {}
         self._events: list[SystemIdClash | SystemIdClashEnded] = []
+        #: Systems with new evidence since the last update, and when all are next looked at.
+        self._fresh: set[int] = set()
+        #: Systems heard at a new address since last asked for uids; systems clashing.
+        self._to_ask: set[int] = set()
+        self._clashing: set[int] = set()
+        self._next_sweep_s = -math.inf
 
     # -- receptions ---------------------------------------------------------------------
     def heard(self, system_id: int, address: Address, now_s: float) -> None:
         """The autopilot of ``system_id`` was heard from ``address`` at ``now_s``."""
         system = self._system(system_id)
         if address not in system.addresses:
-            system.ask = True
+            self._to_ask.add(system_id)
         system.addresses[address] = now_s
 
     def position(
@@ -139,17 +146,33 @@ class ClashDetector:
         if moved_m > MAX_SPEED_MPS * dt_s + JUMP_SLACK_M:
             system.jumps.append(now_s)
             system.jump_text = f"position jumped {moved_m:.0f} m in {dt_s:.1f} s"
+            self._fresh.add(system_id)
 
     def uid(self, system_id: int, address: Address, uid: int, now_s: float) -> None:
         """An AUTOPILOT_VERSION of ``system_id`` with board serial ``uid``."""
         self.heard(system_id, address, now_s)
         self._systems[system_id].uids[uid] = now_s
+        self._fresh.add(system_id)
 
     # -- conclusions --------------------------------------------------------------------
     def update(self, now_s: float) -> list[SystemIdClash | SystemIdClashEnded]:
-        """Start and end clashes as of ``now_s``; the events raised since the last call."""
+        """Start and end clashes as of ``now_s``; the events raised since the last call.
+
+        A clash starts at the first update after its evidence came; one ends within
+        :data:`SWEEP_PERIOD_S` of its evidence ageing out (the station calls this every
+        process period, so a fleet of 200 is not looked through each time).
+        """
         horizon = now_s - EVIDENCE_WINDOW_S
-        for system_id, system in self._systems.items():
+        if now_s >= self._next_sweep_s:
+            self._next_sweep_s = now_s + SWEEP_PERIOD_S
+            looked_at = list(self._systems)
+        elif self._fresh:
+            looked_at = sorted(self._fresh)
+        else:
+            return []
+        self._fresh.clear()
+        for system_id in looked_at:
+            system = self._systems[system_id]
             while system.jumps and system.jumps[0] < horizon:
                 system.jumps.popleft()
             _forget_before(system.uids, horizon)
@@ -157,10 +180,12 @@ class ClashDetector:
             evidence = self._evidence(system)
             if evidence and system.clash_since_s is None:
                 system.clash_since_s = now_s
+                self._clashing.add(system_id)
                 addresses = tuple(f"{host}:{port}" for host, port in system.addresses)
                 self._events.append(SystemIdClash(system_id, now_s, evidence, addresses))
             elif not evidence and system.clash_since_s is not None:
                 system.clash_since_s = None
+                self._clashing.discard(system_id)
                 self._events.append(SystemIdClashEnded(system_id, now_s, EVIDENCE_WINDOW_S))
         events, self._events = self._events, []
         return events
@@ -172,13 +197,13 @@ class ClashDetector:
 
     def uid_questions(self, now_s: float) -> list[int]:
         """The systems to ask for AUTOPILOT_VERSION now (a new address, a clash lasting)."""
-        due = []
-        for system_id, system in self._systems.items():
-            polling = system.clash_since_s is not None and now_s >= system.asked_s + UID_POLL_S
-            if system.ask or polling:
-                system.ask = False
-                system.asked_s = now_s
+        due = sorted(self._to_ask)
+        self._to_ask.clear()
+        for system_id in sorted(self._clashing):
+            if system_id not in due and now_s >= self._systems[system_id].asked_s + UID_POLL_S:
                 due.append(system_id)
+        for system_id in due:
+            self._systems[system_id].asked_s = now_s
         return due
 
     def _evidence(self, system: _System) -> tuple[str, ...]:

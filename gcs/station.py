@@ -46,6 +46,7 @@ from protocol.mission_client import MissionClient, Operation, TransferDone
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
 from protocol.node import Address, Node, signing_counts, signing_text
+from protocol.service import Microservice
 from protocol.signing import IFLAG_SIGNED, SigningSession
 
 _STX_V2 = mavlink.PROTOCOL_MARKER_V2
@@ -209,6 +210,8 @@ class GroundStation(Node):
         #: Every system id clash so far, as report.json lists them (mission times).
         self.id_clashes: list[dict[str, Any]] = []
         self._clash_records: dict[int, dict[str, Any]] = {}
+        #: Mission clients that raised events since the last collection, in that order.
+        self._clients_with_events: dict[MissionClient, None] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -379,18 +382,22 @@ class GroundStation(Node):
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
 
-        Called after every datagram and timer: it costs a look at each client's queue
-        (the fleet view's events wait for the period unless a client event needs them
-        ordered before it).
+        Called after every datagram and timer: the clients tell when they raise an event
+        (``event_listener``), so with none raised it costs one test, whatever the size of
+        the fleet (the fleet view's events wait for the period unless a client event
+        needs them ordered before it).
         """
-        for client in self.clients.values():
-            if client.has_events:
-                break
-        else:
+        if not self._clients_with_events:
             return
         self._inbox += self.fleet.take_events()
-        for sid, client in self.clients.items():
+        for client in self._clients_with_events:
+            sid = client.target_system
             self._inbox += [_ClientEvent(sid, event) for event in client.take_events()]
+        self._clients_with_events.clear()
+
+    def _client_raised(self, client: Microservice) -> None:
+        assert isinstance(client, MissionClient)
+        self._clients_with_events[client] = None
 
     def _on_client_event(self, sid: int, event: Any, now_s: float) -> None:
         if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
@@ -415,6 +422,7 @@ class GroundStation(Node):
             self.clients[event.system_id] = client = MissionClient(
                 event.system_id, own_system_id=GCS_SYSTEM_ID, own_component_id=GCS_COMPONENT_ID
             )
+            client.event_listener = self._client_raised
             self.add_service(client)
             for msg_id, rate_hz in self.stream_rates_hz.items():
                 interval_us = round(1e6 / rate_hz) if rate_hz > 0 else -1

@@ -21,9 +21,12 @@ addresses, ``MAX_SOURCES`` (system, component) pairs and, per pair,
 sent to thousands of ports claiming it). A message whose ``target_system`` is
 nonzero and not ours is dropped (``dropped_by_target``), as is one whose
 ``target_component`` is neither 0 (broadcast), nor our component, nor (for
-the autopilot, component 1) 1. Everything else goes to every service, in
-the order they were added. ``accept_any_target=True`` switches the filter
-off (a sniffer, a bridge).
+the autopilot, component 1) 1. Everything else goes to every service that
+handles its type (a ``handle_<type>`` method, or its own ``handle_message``),
+in the order they were added: the node keeps, per message type, the list of
+those handlers, so a station with a mission client per vehicle of a big fleet
+does not call 200 of them with every position report. ``accept_any_target=True``
+switches the filter off (a sniffer, a bridge).
 
 Sending (``datagrams_to_send``): each message a service queued is encoded on
 its own as one frame per datagram with the node's own system/component ids;
@@ -61,7 +64,7 @@ from typing import Any
 
 from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
-from protocol.service import Microservice
+from protocol.service import Handler, Microservice
 from protocol.signing import SigningSession, Verdict
 
 Address = tuple[str, int]
@@ -186,6 +189,10 @@ class Node:
         self.system_id = system_id
         self.component_id = component_id
         self.services: list[Microservice] = list(services)
+        #: Per message class, the handlers of the services that take it, in service order;
+        #: built for ``_dispatch_services`` services (rebuilt when a service is added).
+        self._dispatch: dict[type, tuple[Handler, ...]] = {}
+        self._dispatch_services = len(self.services)
         self.peer_timeout_s = peer_timeout_s
         self.accept_any_target = accept_any_target
         self.counters = NodeCounters()
@@ -248,7 +255,10 @@ class Node:
             self._hear(addr, now_s)
         my_sys = self.system_id
         comps = self._components
-        services = self.services
+        if len(self.services) != self._dispatch_services:
+            self._dispatch = {}
+            self._dispatch_services = len(self.services)
+        dispatch = self._dispatch
         sources = self._sources
         check = not self.accept_any_target
         for msg in msgs:
@@ -277,8 +287,24 @@ class Node:
                         counters.dropped_by_target += 1
                         continue
             counters.received += 1
-            for service in services:
-                service.handle_message(msg, now_s)
+            handlers = dispatch.get(type(msg))
+            if handlers is None:
+                handlers = dispatch[type(msg)] = self._handlers_of(msg)
+            for handler in handlers:
+                handler(msg, now_s)
+
+    def _handlers_of(self, msg: MAVLinkMessage) -> tuple[Handler, ...]:
+        """The handlers the services have for messages of ``msg``'s type, in service order."""
+        name = "handle_" + msg.get_type().lower()
+        handlers: list[Handler] = []
+        for service in self.services:
+            if type(service).handle_message is not Microservice.handle_message:
+                handlers.append(service.handle_message)  # it dispatches for itself
+            else:
+                handler = getattr(service, name, None)
+                if handler is not None:
+                    handlers.append(handler)
+        return tuple(handlers)
 
     def _obeyed(
         self, msgs: list[MAVLinkMessage], addr: Address | None, now_s: float

@@ -1,0 +1,182 @@
+"""`gcs serve` against `simfleet up --n N` at speedup 1: does the station keep up?
+
+The fleet runs as a `simfleet up` process (every stream at its default rate: the
+station asks for no lean streams over UDP) sending to the station, which runs in
+this process through ``gcs.serve.serve``, the code behind `gcs serve`; the mission
+is `missions/paper.yaml` with ``swarm.size: N``, so the station tasks every vehicle.
+The station's event log is wrapped to note the wall time (``time.monotonic``) at
+which each PRIMARY_SENSOR reading is logged, which is when the station hands it to the
+search: that is "handled". Nothing else of the station is touched.
+
+Lag of a reading = handling wall time - the reading's ``time_boot_ms``, less the
+smallest such difference of any reading of the run. All vehicles of one `simfleet up`
+share its clock, and the fleet stamps each message with its scheduled time, so the
+lag counts everything between the vehicle's schedule and the search: the fleet
+running late, the loopback, the station's queue and its process period (50 ms). It
+can only under-state the true lag by the smallest true lag of the run (that of the
+luckiest reading, a few milliseconds). A reading lost on the way (a full socket
+buffer) is not lagged but missing: the readings per vehicle per second say it
+(5 Hz is all of them).
+
+Backlog: the slope of a straight line fitted to lag against wall time over the run
+(a station falling behind makes it positive; ms per minute). Station CPU: this
+process's CPU time over the wall time (user + system; 1.0 = a whole core); the
+fleet's likewise from /proc.
+
+Run: ``python bench/bench_load.py [--n 200] [--seconds 120] [--baseline-n 50]``;
+``--profile FILE`` writes the station's cProfile. Exit status 1 when a target is
+missed: p99 lag <= 1 s, slope within +-1 % (0.6 s per minute), >= 4.9 readings
+per vehicle per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import cProfile
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import gcs.serve  # noqa: E402
+from gcs.fleet_view import SensorReading  # noqa: E402
+from gcs.run_log import EventLog  # noqa: E402
+from protocol.mission_file import load_plan  # noqa: E402
+from tests.fleet_process import FleetProcess, write_mission  # noqa: E402
+
+MISSION = ROOT / "missions" / "paper.yaml"
+#: Targets.
+P99_LAG_S = 1.0
+SLOPE_LIMIT = 0.01
+READINGS_HZ = 4.9
+
+#: (system id, handled wall s, reading time_s) of every reading handled.
+handled: list[tuple[int, float, float]] = []
+
+
+class TimedEventLog(EventLog):
+    """``events.jsonl`` as the station writes it, noting when each reading is handled."""
+
+    def write(self, t_s: float, event: Any) -> None:
+        if type(event) is SensorReading:
+            handled.append((event.system_id, time.monotonic(), event.time_s))
+        super().write(t_s, event)
+
+
+def cpu_of(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str, float]:
+    text = MISSION.read_text().replace("  size: 4\n", f"  size: {n}\n")
+    mission = write_mission(folder, text, f"load-{n}.yaml")
+    plan = load_plan(mission)
+    listening: asyncio.Future[tuple[str, int]] = asyncio.get_running_loop().create_future()
+    stop = asyncio.Event()
+    handled.clear()
+    task = asyncio.create_task(
+        gcs.serve.serve(
+            plan,
+            ("127.0.0.1", 0),
+            folder / f"run-{n}",
+            wait_s=60.0,
+            status=None,
+            on_listening=listening.set_result,
+            stop=stop,
+        )
+    )
+    host, port = await listening
+    fleet = await asyncio.to_thread(
+        FleetProcess.start, mission, n=n, speedup=1.0, outs=[f"{host}:{port}"], timeout_s=120
+    )
+    with fleet:
+        cpu0, wall0, fleet_cpu0 = time.process_time(), time.monotonic(), cpu_of(fleet.proc.pid)
+        await asyncio.sleep(seconds)
+        cpu1, wall1, fleet_cpu1 = time.process_time(), time.monotonic(), cpu_of(fleet.proc.pid)
+        stop.set()
+        result = await task
+        fleet.stop()
+    station = result.station
+    rows = np.array([r for r in handled if wall0 <= r[1] <= wall1])
+    if not len(rows):
+        raise SystemExit(f"{n} vehicles: no reading handled in {seconds:g} s")
+    behind = rows[:, 1] - rows[:, 2]
+    lag_s = behind - behind.min()
+    slope = float(np.polyfit(rows[:, 1] - wall0, lag_s, 1)[0])
+    wall = wall1 - wall0
+    per_vehicle = np.bincount(rows[:, 0].astype(int), minlength=n + 1)[1:] / wall
+    return {
+        "n": n,
+        "heard": len(station.fleet.vehicles),
+        "readings": len(rows),
+        "min_hz": float(per_vehicle.min()),
+        "mean_hz": float(per_vehicle.mean()),
+        "p50_ms": 1000 * float(np.percentile(lag_s, 50)),
+        "p99_ms": 1000 * float(np.percentile(lag_s, 99)),
+        "max_ms": 1000 * float(lag_s.max()),
+        "slope": slope,
+        "cpu": (cpu1 - cpu0) / wall,
+        "fleet_cpu": (fleet_cpu1 - fleet_cpu0) / wall,
+        "datagrams_per_s": station.counters.datagrams_received / (result.wall_time_s or 1.0),
+    }
+
+
+def row(s: dict[str, float]) -> str:
+    return (
+        f"| {s['n']:.0f} | {s['heard']:.0f} | {s['min_hz']:.2f} / {s['mean_hz']:.2f} | "
+        f"{s['p50_ms']:.0f} | {s['p99_ms']:.0f} | {s['max_ms']:.0f} | "
+        f"{60_000 * s['slope']:+.0f} | {s['cpu']:.2f} | {s['fleet_cpu']:.2f} | "
+        f"{s['datagrams_per_s']:.0f} |"
+    )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=200)
+    parser.add_argument("--seconds", type=float, default=120.0)
+    parser.add_argument("--baseline-n", type=int, default=50, help="0: no baseline run")
+    parser.add_argument("--profile", metavar="FILE", help="cProfile of the station (last run)")
+    args = parser.parse_args()
+    folder = Path(tempfile.mkdtemp(prefix="bench-load-"))
+    print(f"cores: {os.cpu_count()}; load average before: {os.getloadavg()[0]:.1f}")
+    print(
+        "| vehicles | heard | readings per vehicle per s, min / mean | p50 lag ms | p99 lag ms "
+        "| max lag ms | lag slope ms per min | station CPU | fleet CPU | datagrams per s |"
+    )
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    sizes = [args.baseline_n, args.n] if args.baseline_n else [args.n]
+    last: dict[str, float] = {}
+    for n in sizes:
+        profile = cProfile.Profile() if args.profile and n == args.n else None
+        with profile or contextlib.nullcontext():
+            last = asyncio.run(serve_against_fleet(n, args.seconds, folder))
+        if profile is not None:
+            profile.dump_stats(args.profile)
+        print(row(last), flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
+    ok = (
+        last["p99_ms"] <= 1000 * P99_LAG_S
+        and abs(last["slope"]) <= SLOPE_LIMIT
+        and last["min_hz"] >= READINGS_HZ
+    )
+    print(
+        f"targets: p99 lag <= {P99_LAG_S:g} s, |slope| <= {60_000 * SLOPE_LIMIT:.0f} ms per "
+        f"min, >= {READINGS_HZ} readings per vehicle per s: {'met' if ok else 'MISSED'}"
+    )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    gcs.serve.EventLog = TimedEventLog  # type: ignore[misc]
+    raise SystemExit(main())
