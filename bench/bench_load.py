@@ -23,10 +23,19 @@ Backlog: the slope of a straight line fitted to lag against wall time over the r
 process's CPU time over the wall time (user + system; 1.0 = a whole core); the
 fleet's likewise from /proc.
 
+A busy machine makes all of this noisy (the fleet and the station share its cores with
+whatever else runs). Less so: the station's CPU cost per datagram. After the run the
+station's own ``flight.tlog`` (every datagram it received, with its time) is fed again,
+as fast as it goes, to a fresh station in this process (timers served at the logged
+times, what it sends dropped): CPU microseconds per datagram received, and the
+capacity that gives against the rate the fleet sent (``x``). ``--replay DIR`` does only
+that, on a run folder kept from before; with ``PYTHONPATH`` set to an older tree it
+measures that tree's station on the same datagrams.
+
 Run: ``python bench/bench_load.py [--n 200] [--seconds 120] [--baseline-n 50]``;
-``--profile FILE`` writes the station's cProfile. Exit status 1 when a target is
-missed: p99 lag <= 1 s, slope within +-1 % (0.6 s per minute), >= 4.9 readings
-per vehicle per second.
+``--profile FILE`` writes the station's cProfile; ``--keep DIR`` keeps the run folders.
+Exit status 1 when a target is missed: p99 lag <= 1 s, slope within +-1 % (0.6 s per
+minute), >= 4.9 readings per vehicle per second.
 """
 
 from __future__ import annotations
@@ -45,11 +54,13 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.append(str(ROOT))  # (appended: PYTHONPATH may name another tree's packages)
 
 import gcs.serve  # noqa: E402
 from gcs.fleet_view import SensorReading  # noqa: E402
 from gcs.run_log import EventLog  # noqa: E402
+from gcs.station import GroundStation  # noqa: E402
+from gcs.tlog import read_tlog  # noqa: E402
 from protocol.mission_file import load_plan  # noqa: E402
 from tests.fleet_process import FleetProcess, write_mission  # noqa: E402
 
@@ -132,6 +143,30 @@ async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str,
     }
 
 
+def replay(folder: Path) -> dict[str, float]:
+    """CPU cost of the station per datagram it received in the run kept in ``folder``."""
+    plan = load_plan(folder / "mission.yaml")
+    records, _torn = read_tlog((folder / "flight.tlog").read_bytes())
+    received = [(t, p) for t, p in records if p[5 if p[0] == 0xFD else 3] != 255]
+    station = GroundStation(plan)
+    t0 = received[0][0]
+    cpu0 = time.process_time()
+    for t, packet in received:
+        now_s = t - t0
+        deadline = station.get_timer()
+        while deadline is not None and deadline <= now_s:
+            station.handle_timer(deadline)
+            station.datagrams_to_send(deadline)
+            deadline = station.get_timer()
+        sysid = packet[5 if packet[0] == 0xFD else 3]
+        station.receive_datagram(packet, ("127.0.0.1", 14600 + sysid), now_s)
+        station.datagrams_to_send(now_s)
+    cpu_s = time.process_time() - cpu0
+    span_s = received[-1][0] - t0
+    us = 1e6 * cpu_s / len(received)
+    return {"datagrams": len(received), "us": us, "x": 1e6 / us / (len(received) / span_s)}
+
+
 def row(s: dict[str, float]) -> str:
     return (
         f"| {s['n']:.0f} | {s['heard']:.0f} | {s['min_hz']:.2f} / {s['mean_hz']:.2f} | "
@@ -147,14 +182,23 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=120.0)
     parser.add_argument("--baseline-n", type=int, default=50, help="0: no baseline run")
     parser.add_argument("--profile", metavar="FILE", help="cProfile of the station (last run)")
+    parser.add_argument("--keep", metavar="DIR", help="keep the run folders here")
+    parser.add_argument("--replay", metavar="DIR", help="only replay this run folder's tlog")
     args = parser.parse_args()
-    folder = Path(tempfile.mkdtemp(prefix="bench-load-"))
+    if args.replay:
+        r = replay(Path(args.replay))
+        print(f"replay of {args.replay}: {r['datagrams']:.0f} datagrams, "
+              f"{r['us']:.1f} CPU us each: {r['x']:.1f}x the rate the fleet sent")  # fmt: skip
+        return 0
+    folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-load-"))
+    folder.mkdir(parents=True, exist_ok=True)
     print(f"cores: {os.cpu_count()}; load average before: {os.getloadavg()[0]:.1f}")
     print(
         "| vehicles | heard | readings per vehicle per s, min / mean | p50 lag ms | p99 lag ms "
-        "| max lag ms | lag slope ms per min | station CPU | fleet CPU | datagrams per s |"
+        "| max lag ms | lag slope ms per min | station CPU | fleet CPU | datagrams per s "
+        "| replay CPU us per datagram | replay capacity |"
     )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     sizes = [args.baseline_n, args.n] if args.baseline_n else [args.n]
     last: dict[str, float] = {}
     for n in sizes:
@@ -163,7 +207,8 @@ def main() -> int:
             last = asyncio.run(serve_against_fleet(n, args.seconds, folder))
         if profile is not None:
             profile.dump_stats(args.profile)
-        print(row(last), flush=True)
+        r = replay(folder / f"run-{n}")
+        print(row(last) + f" {r['us']:.1f} | {r['x']:.1f}x |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     ok = (
         last["p99_ms"] <= 1000 * P99_LAG_S
