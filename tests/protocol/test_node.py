@@ -52,6 +52,30 @@ def heartbeat() -> MAVLinkMessage:
     return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, 8, 0, 0, 0, 3)
 
 
+class Heartbeats(Microservice):
+    """Handles HEARTBEAT only, through the named-handler dispatch."""
+
+    def __init__(self, log: list[str], name: str) -> None:
+        super().__init__()
+        self.log, self.name = log, name
+
+    def handle_heartbeat(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self.log.append(self.name)
+
+
+def test_each_type_goes_to_the_services_handling_it_in_order_also_those_added_later() -> None:
+    log: list[str] = []
+    everything = Recorder()
+    node = Node(1, 1, [Heartbeats(log, "a"), everything])
+    gcs = Codec(255, 190)
+    node.receive_datagram(gcs.encode(heartbeat()), GCS, 0.0)
+    node.receive_datagram(gcs.encode(command(1, 1)), GCS, 0.1)
+    node.add_service(Heartbeats(log, "b"))
+    node.receive_datagram(gcs.encode(heartbeat()), GCS, 0.2)
+    assert log == ["a", "a", "b"]
+    assert [m.get_type() for m in everything.seen] == ["HEARTBEAT", "COMMAND_LONG", "HEARTBEAT"]
+
+
 def test_messages_are_dispatched_to_every_service_in_order() -> None:
     a, b = Recorder(), Recorder()
     node = Node(1, 1, [a, b])
