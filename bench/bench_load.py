@@ -4,8 +4,8 @@ The fleet runs as a `simfleet up` process (every stream at its default rate: the
 station asks for no lean streams over UDP) sending to the station, which runs in
 this process through ``gcs.serve.serve``, the code behind `gcs serve`; the mission
 is `missions/paper.yaml` with ``swarm.size: N``, so the station tasks every vehicle.
-The station's event log is wrapped to note the wall time (``time.monotonic``) at
-which each PRIMARY_SENSOR reading is logged, which is when the station hands it to the
+The station's event log is wrapped to note the wall time (``time.time``) at which
+each PRIMARY_SENSOR reading is logged, which is when the station hands it to the
 search: that is "handled". Nothing else of the station is touched.
 
 Lag of a reading = handling wall time - the reading's ``time_boot_ms``, less the
@@ -17,6 +17,13 @@ can only under-state the true lag by the smallest true lag of the run (that of t
 luckiest reading, a few milliseconds). A reading lost on the way (a full socket
 buffer) is not lagged but missing: the readings per vehicle per second say it
 (5 Hz is all of them).
+
+The station's own share: its ``flight.tlog`` stamps every datagram with the wall time
+it was received, so "station lag" = handled - received for the same reading (system
+id and ``time_boot_ms``): the queue and the process period alone. "Fleet pace" is the
+span of the readings' ``time_boot_ms`` over the wall span: below 1.0 the fleet could
+not keep real time (it slows its clock rather than send late), and the end-to-end
+lag grows by that however fast the station is.
 
 Backlog: the slope of a straight line fitted to lag against wall time over the run
 (a station falling behind makes it positive; ms per minute). Station CPU: this
@@ -61,10 +68,13 @@ from gcs.fleet_view import SensorReading  # noqa: E402
 from gcs.run_log import EventLog  # noqa: E402
 from gcs.station import GroundStation  # noqa: E402
 from gcs.tlog import read_tlog  # noqa: E402
+from protocol.codec import Codec  # noqa: E402
+from protocol.dialect_module import mavlink  # noqa: E402
 from protocol.mission_file import load_plan  # noqa: E402
 from tests.fleet_process import FleetProcess, write_mission  # noqa: E402
 
 MISSION = ROOT / "missions" / "paper.yaml"
+_PRIMARY_SENSOR_ID = mavlink.MAVLINK_MSG_ID_PRIMARY_SENSOR.to_bytes(3, "little")
 #: Targets.
 P99_LAG_S = 1.0
 SLOPE_LIMIT = 0.01
@@ -79,7 +89,7 @@ class TimedEventLog(EventLog):
 
     def write(self, t_s: float, event: Any) -> None:
         if type(event) is SensorReading:
-            handled.append((event.system_id, time.monotonic(), event.time_s))
+            handled.append((event.system_id, time.time(), event.time_s))
         super().write(t_s, event)
 
 
@@ -112,9 +122,9 @@ async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str,
         FleetProcess.start, mission, n=n, speedup=1.0, outs=[f"{host}:{port}"], timeout_s=120
     )
     with fleet:
-        cpu0, wall0, fleet_cpu0 = time.process_time(), time.monotonic(), cpu_of(fleet.proc.pid)
+        cpu0, wall0, fleet_cpu0 = time.process_time(), time.time(), cpu_of(fleet.proc.pid)
         await asyncio.sleep(seconds)
-        cpu1, wall1, fleet_cpu1 = time.process_time(), time.monotonic(), cpu_of(fleet.proc.pid)
+        cpu1, wall1, fleet_cpu1 = time.process_time(), time.time(), cpu_of(fleet.proc.pid)
         stop.set()
         result = await task
         fleet.stop()
@@ -125,6 +135,8 @@ async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str,
     behind = rows[:, 1] - rows[:, 2]
     lag_s = behind - behind.min()
     slope = float(np.polyfit(rows[:, 1] - wall0, lag_s, 1)[0])
+    received = received_at(folder / f"run-{n}" / "flight.tlog")
+    station_lag_s = np.array([h - received[(int(sid), round(1000 * t))] for sid, h, t in rows])
     wall = wall1 - wall0
     per_vehicle = np.bincount(rows[:, 0].astype(int), minlength=n + 1)[1:] / wall
     return {
@@ -137,10 +149,25 @@ async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str,
         "p99_ms": 1000 * float(np.percentile(lag_s, 99)),
         "max_ms": 1000 * float(lag_s.max()),
         "slope": slope,
+        "station_p99_ms": 1000 * float(np.percentile(station_lag_s, 99)),
+        "station_max_ms": 1000 * float(station_lag_s.max()),
+        "pace": float(np.ptp(rows[:, 2]) / np.ptp(rows[:, 1])),
         "cpu": (cpu1 - cpu0) / wall,
         "fleet_cpu": (fleet_cpu1 - fleet_cpu0) / wall,
         "datagrams_per_s": station.counters.datagrams_received / (result.wall_time_s or 1.0),
     }
+
+
+def received_at(tlog: Path) -> dict[tuple[int, int], float]:
+    """(system id, time_boot_ms) of each PRIMARY_SENSOR the station received -> wall time."""
+    codec = Codec(255, 190)
+    records, _torn = read_tlog(tlog.read_bytes())
+    out: dict[tuple[int, int], float] = {}
+    for stamp_s, packet in records:
+        if packet[0] == 0xFD and packet[5] != 255 and packet[7:10] == _PRIMARY_SENSOR_ID:
+            for msg in codec.decode_datagram(packet):
+                out.setdefault((msg.get_srcSystem(), msg.time_boot_ms), stamp_s)
+    return out
 
 
 def replay(folder: Path) -> dict[str, float]:
@@ -171,7 +198,8 @@ def row(s: dict[str, float]) -> str:
     return (
         f"| {s['n']:.0f} | {s['heard']:.0f} | {s['min_hz']:.2f} / {s['mean_hz']:.2f} | "
         f"{s['p50_ms']:.0f} | {s['p99_ms']:.0f} | {s['max_ms']:.0f} | "
-        f"{60_000 * s['slope']:+.0f} | {s['cpu']:.2f} | {s['fleet_cpu']:.2f} | "
+        f"{60_000 * s['slope']:+.0f} | {s['station_p99_ms']:.0f} / {s['station_max_ms']:.0f} | "
+        f"{s['pace']:.2f} | {s['cpu']:.2f} | {s['fleet_cpu']:.2f} | "
         f"{s['datagrams_per_s']:.0f} |"
     )
 
@@ -195,10 +223,11 @@ def main() -> int:
     print(f"cores: {os.cpu_count()}; load average before: {os.getloadavg()[0]:.1f}")
     print(
         "| vehicles | heard | readings per vehicle per s, min / mean | p50 lag ms | p99 lag ms "
-        "| max lag ms | lag slope ms per min | station CPU | fleet CPU | datagrams per s "
-        "| replay CPU us per datagram | replay capacity |"
+        "| max lag ms | lag slope ms per min | station lag p99 / max ms | fleet pace "
+        "| station CPU | fleet CPU | datagrams per s | replay CPU us per datagram "
+        "| replay capacity |"
     )
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("|" + " ---: |" * 14)
     sizes = [args.baseline_n, args.n] if args.baseline_n else [args.n]
     last: dict[str, float] = {}
     for n in sizes:
