@@ -35,9 +35,10 @@ whatever else runs). Less so: the station's CPU cost per datagram. After the run
 station's own ``flight.tlog`` (every datagram it received, with its time) is fed again,
 as fast as it goes, to a fresh station in this process (timers served at the logged
 times, what it sends dropped): CPU microseconds per datagram received, and the
-capacity that gives against the rate the fleet sent (``x``). ``--replay DIR`` does only
-that, on a run folder kept from before; with ``PYTHONPATH`` set to an older tree it
-measures that tree's station on the same datagrams.
+capacity that gives against the rate the fleet sends when it keeps real time
+(datagrams per simulated second of the run; ``x``, 1.0 = one core just keeps up).
+``--replay DIR`` does only that, on a run folder kept from before; with ``PYTHONPATH``
+set to an older tree it measures that tree's station on the same datagrams.
 
 Run: ``python bench/bench_load.py [--n 200] [--seconds 120] [--baseline-n 50]``;
 ``--profile FILE`` writes the station's cProfile; ``--keep DIR`` keeps the run folders.
@@ -189,9 +190,11 @@ def replay(folder: Path) -> dict[str, float]:
         station.receive_datagram(packet, ("127.0.0.1", 14600 + sysid), now_s)
         station.datagrams_to_send(now_s)
     cpu_s = time.process_time() - cpu0
-    span_s = received[-1][0] - t0
+    # The rate at which the fleet sends when it keeps real time: per simulated second.
+    boot_ms = [key[1] for key in received_at(folder / "flight.tlog")]
+    sim_span_s = (max(boot_ms) - min(boot_ms)) / 1000.0
     us = 1e6 * cpu_s / len(received)
-    return {"datagrams": len(received), "us": us, "x": 1e6 / us / (len(received) / span_s)}
+    return {"datagrams": len(received), "us": us, "x": 1e6 / us / (len(received) / sim_span_s)}
 
 
 def row(s: dict[str, float]) -> str:
@@ -215,8 +218,8 @@ def main() -> int:
     args = parser.parse_args()
     if args.replay:
         r = replay(Path(args.replay))
-        print(f"replay of {args.replay}: {r['datagrams']:.0f} datagrams, "
-              f"{r['us']:.1f} CPU us each: {r['x']:.1f}x the rate the fleet sent")  # fmt: skip
+        print(f"replay of {args.replay}: {r['datagrams']:.0f} datagrams, {r['us']:.1f} CPU us "
+              f"each: {r['x']:.1f}x the fleet's rate at real time")  # fmt: skip
         return 0
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-load-"))
     folder.mkdir(parents=True, exist_ok=True)

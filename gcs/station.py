@@ -2,7 +2,8 @@
 
 ``GroundStation`` is a MAVLink :class:`~protocol.node.Node` (system 255, the
 mission planner component) whose services are the GCS heartbeat, the
-:class:`~gcs.fleet_view.FleetView` and one mission client per vehicle. Every
+:class:`~gcs.fleet_view.FleetView` and one mission client per vehicle (one
+:class:`~protocol.mission_clients.MissionClientPool` service for them all). Every
 ``process_period_s`` of its clock it takes what the fleet view saw and what
 the mission clients concluded, in the order it arrived (a reached item
 number refers to the plan the vehicle held when it sent it), feeds the
@@ -43,10 +44,10 @@ from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
 from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
+from protocol.mission_clients import MissionClientPool
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
 from protocol.node import Address, Node, signing_counts, signing_text
-from protocol.service import Microservice
 from protocol.signing import IFLAG_SIGNED, SigningSession
 
 _STX_V2 = mavlink.PROTOCOL_MARKER_V2
@@ -186,7 +187,10 @@ class GroundStation(Node):
         self.config = SearchConfig.from_mission(plan.area, plan.search, self.expected_ids)
         self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
         self.dispatcher = Dispatcher()
-        self.clients: dict[int, MissionClient] = {}
+        #: One mission client per vehicle of the swarm heard, as one service.
+        self.missions = MissionClientPool(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.add_service(self.missions)
+        self.clients: dict[int, MissionClient] = self.missions.clients
         self.lookahead = lookahead
         self.process_period_s = process_period_s
         self.on_event = on_event or (lambda t_s, event: None)
@@ -210,8 +214,6 @@ class GroundStation(Node):
         #: Every system id clash so far, as report.json lists them (mission times).
         self.id_clashes: list[dict[str, Any]] = []
         self._clash_records: dict[int, dict[str, Any]] = {}
-        #: Mission clients that raised events since the last collection, in that order.
-        self._clients_with_events: dict[MissionClient, None] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -382,22 +384,14 @@ class GroundStation(Node):
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
 
-        Called after every datagram and timer: the clients tell when they raise an event
-        (``event_listener``), so with none raised it costs one test, whatever the size of
-        the fleet (the fleet view's events wait for the period unless a client event
-        needs them ordered before it).
+        Called after every datagram and timer: one look at the pool of clients, whatever
+        the size of the fleet (the fleet view's events wait for the period unless a
+        client event needs them ordered before it).
         """
-        if not self._clients_with_events:
+        if not self.missions.has_events:
             return
         self._inbox += self.fleet.take_events()
-        for client in self._clients_with_events:
-            sid = client.target_system
-            self._inbox += [_ClientEvent(sid, event) for event in client.take_events()]
-        self._clients_with_events.clear()
-
-    def _client_raised(self, client: Microservice) -> None:
-        assert isinstance(client, MissionClient)
-        self._clients_with_events[client] = None
+        self._inbox += [_ClientEvent(sid, event) for sid, event in self.missions.take_events()]
 
     def _on_client_event(self, sid: int, event: Any, now_s: float) -> None:
         if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
@@ -419,11 +413,7 @@ class GroundStation(Node):
         if isinstance(event, VehicleDiscovered):
             if event.system_id not in self.expected_ids:
                 return  # not part of this mission's swarm; watched, never tasked
-            self.clients[event.system_id] = client = MissionClient(
-                event.system_id, own_system_id=GCS_SYSTEM_ID, own_component_id=GCS_COMPONENT_ID
-            )
-            client.event_listener = self._client_raised
-            self.add_service(client)
+            self.missions.add(event.system_id)
             for msg_id, rate_hz in self.stream_rates_hz.items():
                 interval_us = round(1e6 / rate_hz) if rate_hz > 0 else -1
                 self.commands.send_long(
@@ -485,7 +475,7 @@ class GroundStation(Node):
                     current=seq == 0,
                 )
             )
-        self.clients[sid].upload(items, now_s)
+        self.missions.upload(sid, items, now_s)
         self._log(self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints)))
 
     def stop(self, reason: str) -> None:

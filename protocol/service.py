@@ -45,9 +45,6 @@ class Microservice:
         self._outbox: list[MAVLinkMessage] = []
         self._events: list[Any] = []
         self._handlers: dict[str, Handler | None] = {}
-        #: Called with the service whenever it raises an event: an owner with many
-        #: services learns which have events without asking each of them.
-        self.event_listener: Callable[[Microservice], None] | None = None
 
     # -- inputs ---------------------------------------------------------------
     def handle_message(self, msg: MAVLinkMessage, now_s: float) -> None:
@@ -94,5 +91,3 @@ class Microservice:
 
     def _emit(self, event: Any) -> None:
         self._events.append(event)
-        if self.event_listener is not None:
-            self.event_listener(self)
