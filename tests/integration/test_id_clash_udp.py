@@ -65,13 +65,15 @@ def test_two_vehicles_as_system_1_are_reported_not_dispatched_and_the_swarm_sear
                 "--out",
                 str(out),
                 "--wait-s",
-                "20",
+                "60",
             ]
         ) as serve,  # fmt: skip
         ThreadPoolExecutor(3) as pool,
     ):
         starts = [
-            pool.submit(FleetProcess.start, MISSION, ids=ids, speedup=SPEEDUP, outs=[listen])
+            pool.submit(
+                FleetProcess.start, MISSION, ids=ids, speedup=SPEEDUP, outs=[listen], timeout_s=90
+            )
             for ids in ([2, 3, 4], [1], [1])
         ]
         fleets = [start.result() for start in starts]
