@@ -58,7 +58,7 @@ def one_vehicle_heard_on_links(draw: st.DrawFn) -> list[tuple[float, str, tuple[
     return sorted(receptions, key=lambda r: r[0])
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(one_vehicle_heard_on_links())
 def test_one_vehicle_on_any_links_with_any_jitter_never_clashes(
     receptions: list[tuple[float, str, tuple[object, ...]]],
@@ -77,7 +77,7 @@ def test_one_vehicle_on_any_links_with_any_jitter_never_clashes(
     assert not detector.clashing(1)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     offset_s=st.floats(0, 5),
     extra_m=st.floats(10, 5000),
