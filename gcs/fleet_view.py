@@ -21,6 +21,12 @@ While unconfirmed, such messages are stamped with the vehicle's newest time.)
 Every STATUSTEXT a vehicle sends (its failsafe, a refused upload, an avoidance
 manoeuvre) is a :class:`StatusText` event, stamped with the vehicle's clock; a
 long text sent in chunks arrives as one event per chunk.
+:data:`REBOOT_STEP_S` is a reboot: the view raises :class:`VehicleRebooted` and from then
+on counts that vehicle's clock from the fleet's mission time at the reboot, so mission
+time never freezes or runs back. A timestamp of the clock before the reboot that comes
+after it (a late datagram, or a second vehicle answering as the same system id, see
+:mod:`gcs.id_clash`) keeps that clock's own offset: it is no new reboot, and two clocks
+interleaved no longer push mission time on by their difference at every switch.
 """
 
 from __future__ import annotations
@@ -151,6 +157,8 @@ class VehicleView:
     clock_offset_s: float = 0.0
     #: Station clock when its timestamps fell far behind (a reboot unless they catch up).
     behind_since_s: float | None = None
+    #: The clock before the last reboot: its newest timestamp and its offset, seconds.
+    previous_clock_s: tuple[float, float] | None = None
     north_m: float | None = None
     east_m: float | None = None
     alt_m: float | None = None
@@ -328,6 +336,18 @@ class FleetView(Microservice):
         """Mission time of a vehicle timestamp; advances the vehicle's clock, notes a reboot."""
         time_boot_s = time_boot_ms / 1000.0
         last_s = view.time_boot_s
+        previous = view.previous_clock_s
+        if (
+            previous is not None
+            and last_s is not None
+            and time_boot_s > last_s + REBOOT_STEP_S
+            and time_boot_s >= previous[0] - REBOOT_STEP_S
+        ):
+            # The clock before the reboot: mission time on that clock's offset.
+            view.previous_clock_s = (max(previous[0], time_boot_s), previous[1])
+            time_s = time_boot_s + previous[1]
+            view.time_s = max(time_s, view.time_s or 0.0)
+            return time_s
         if last_s is not None and time_boot_s < last_s - REBOOT_STEP_S:
             if view.behind_since_s is None:
                 view.behind_since_s = now_s
@@ -336,6 +356,7 @@ class FleetView(Microservice):
             # Restarted: its clock resumes from the fleet's mission time, so no decision
             # is stamped before one already taken.
             view.behind_since_s = None
+            view.previous_clock_s = (last_s, view.clock_offset_s)
             view.clock_offset_s = self.sim_time_s - time_boot_s
             self._emit(VehicleRebooted(view.system_id, now_s, last_s, time_boot_s))
             view.time_boot_s = time_boot_s

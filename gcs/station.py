@@ -2,7 +2,8 @@
 
 ``GroundStation`` is a MAVLink :class:`~protocol.node.Node` (system 255, the
 mission planner component) whose services are the GCS heartbeat, the
-:class:`~gcs.fleet_view.FleetView` and one mission client per vehicle. Every
+:class:`~gcs.fleet_view.FleetView` and one mission client per vehicle (one
+:class:`~protocol.mission_clients.MissionClientPool` service for them all). Every
 ``process_period_s`` of its clock it takes what the fleet view saw and what
 the mission clients concluded, in the order it arrived (a reached item
 number refers to the plan the vehicle held when it sent it), feeds the
@@ -43,6 +44,7 @@ from gcs.fleet_view import (
     VehicleRebooted,
     WaypointReached,
 )
+from gcs.id_clash import ClashWatch, SystemIdClash
 from gcs.layers import layer_offset_m
 from gcs.resume import (
     REACHED,
@@ -58,6 +60,7 @@ from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
 from protocol.heartbeat import HeartbeatEmitter
 from protocol.mission_client import MissionClient, Operation, TransferDone
+from protocol.mission_clients import MissionClientPool
 from protocol.mission_file import MissionPlan
 from protocol.mission_items import MissionItem
 from protocol.node import Address, Node, signing_counts, signing_text
@@ -190,6 +193,7 @@ class GroundStation(Node):
     ) -> None:
         self.plan = plan
         self.fleet = FleetView(plan.origin)
+        self.clash_watch = ClashWatch(plan.origin)
         self.commands = CommandClient()
         self.stream_rates_hz = dict(stream_rates_hz or {})
         super().__init__(
@@ -198,6 +202,7 @@ class GroundStation(Node):
             [
                 HeartbeatEmitter(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
                 self.fleet,
+                self.clash_watch,
                 self.commands,
             ],
             signing=signing,
@@ -207,7 +212,10 @@ class GroundStation(Node):
         self.config = SearchConfig.from_mission(plan.area, plan.search, self.expected_ids)
         self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
         self.dispatcher = Dispatcher()
-        self.clients: dict[int, MissionClient] = {}
+        #: One mission client per vehicle of the swarm heard, as one service.
+        self.missions = MissionClientPool(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.add_service(self.missions)
+        self.clients: dict[int, MissionClient] = self.missions.clients
         self.lookahead = lookahead
         self.process_period_s = process_period_s
         self.on_event = on_event or (lambda t_s, event: None)
@@ -237,6 +245,9 @@ class GroundStation(Node):
         self._resumed_s = 0.0
         self._resumed = False
         self._downloading: set[int] = set()
+        #: Every system id clash so far, as report.json lists them (mission times).
+        self.id_clashes: list[dict[str, Any]] = []
+        self._clash_records: dict[int, dict[str, Any]] = {}
 
     # -- node hooks ---------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -250,6 +261,7 @@ class GroundStation(Node):
             and data[5] not in self.signed_systems
         ):
             self.signed_systems[data[5]] = None
+        self.clash_watch.address = addr
         super().receive_datagram(data, addr, now_s)
         self._collect()
 
@@ -321,13 +333,19 @@ class GroundStation(Node):
             self._check_signing(now_s)
             if self.finished:
                 return
+        self._check_clashes(now_s)
         t = self.sim_time_s
         self._watch_progress(t)
-        for sid in self.fleet.online():
-            if sid in self.clients and sid not in self._downloading:
-                plan = self.strategy.next_waypoints(sid, t, self.lookahead)
-                self.dispatcher.want(sid, tuple(plan))
-        for upload in self.dispatcher.take_uploads(now_s, set(self.fleet.online())):
+        clients = self.clients
+        tasked = [
+            s
+            for s in self.fleet.online()
+            if s in clients and s not in self._downloading and not self._clash(s)
+        ]
+        for sid in tasked:
+            plan = self.strategy.next_waypoints(sid, t, self.lookahead)
+            self.dispatcher.want(sid, tuple(plan))
+        for upload in self.dispatcher.take_uploads(now_s, set(tasked)):
             self._upload(upload.system_id, upload.waypoints, now_s)
         for decision in self.strategy.take_events():
             self._log(decision.now_s, decision)
@@ -372,21 +390,60 @@ class GroundStation(Node):
         elif now_s - self._mismatch_since_s >= ROLL_CALL_S:
             self._end(SIGNING_MISMATCH, self.sim_time_s)
 
+    def _clash(self, sid: int) -> bool:
+        return self.clash_watch.detector.clashing(sid)
+
+    def _check_clashes(self, now_s: float) -> None:
+        """Start and end system id clashes; ask the systems that need it for their uids.
+
+        A clashing vehicle is handed to the strategy as lost (its role and ground go to
+        the others) and is sent nothing; when the clash ends it is found again.
+        """
+        detector = self.clash_watch.detector
+        t = self.sim_time_s
+        for event in detector.update(now_s):
+            self._log(t, event)
+            sid = event.system_id
+            if isinstance(event, SystemIdClash):
+                self._clash_records[sid] = record = {
+                    "system_id": sid,
+                    "since_s": round(t, 2),
+                    "ended_s": None,
+                    "evidence": list(event.evidence),
+                    "addresses": list(event.addresses),
+                }
+                self.id_clashes.append(record)
+                if sid in self.clients:
+                    self.strategy.vehicle_lost(sid, t)
+            else:
+                self._clash_records.pop(sid)["ended_s"] = round(t, 2)
+                if sid in self.clients and sid in self.fleet.online():
+                    self.strategy.vehicle_found(sid, t)
+        for sid in detector.uid_questions(now_s):
+            if sid in self.fleet.vehicles:
+                self.commands.send_long(
+                    sid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE,
+                    (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,), now_s=now_s,
+                )  # fmt: skip
+
+    def clash_warnings(self) -> list[str]:
+        """``WARNING system id 1 clash: uids 0x..., 0x... (not dispatched)``, one per clash."""
+        return [
+            f"WARNING system id {sid} clash: {'; '.join(record['evidence'])} (not dispatched)"
+            for sid, record in self._clash_records.items()
+        ]
+
     def _collect(self) -> None:
         """Queue the mission clients' events as they arise, behind the fleet view's so far.
 
-        Called after every datagram and timer: it costs a look at each client's queue
-        (the fleet view's events wait for the period unless a client event needs them
-        ordered before it).
+        Called after every datagram and timer: one look at the pool of clients, whatever
+        the size of the fleet (the fleet view's events wait for the period unless a
+        client event needs them ordered before it).
         """
-        for client in self.clients.values():
-            if client.has_events:
-                break
-        else:
+        if not self.missions.has_events:
             return
         self._inbox += self.fleet.take_events()
-        for sid, client in self.clients.items():
-            self._inbox += [_ClientEvent(sid, event) for event in client.take_events()]
+        self._inbox += [_ClientEvent(sid, event) for sid, event in self.missions.take_events()]
 
     def _on_client_event(self, sid: int, event: Any, now_s: float) -> None:
         if isinstance(event, TransferDone) and event.operation is Operation.UPLOAD:
@@ -446,7 +503,8 @@ class GroundStation(Node):
         t = self.sim_time_s
         if isinstance(event, SensorReading):
             self._log(event.time_s, event)
-            if event.system_id in self.clients:
+            # Whose reading it is cannot be told while two vehicles share the id.
+            if event.system_id in self.clients and not self._clash(event.system_id):
                 self.strategy.observe_reading(
                     event.system_id, event.time_s, event.north_m, event.east_m, event.fitness
                 )
@@ -459,10 +517,7 @@ class GroundStation(Node):
         elif isinstance(event, VehicleDiscovered):
             if event.system_id not in self.expected_ids:
                 return  # not part of this mission's swarm; watched, never tasked
-            self.clients[event.system_id] = client = MissionClient(
-                event.system_id, own_system_id=GCS_SYSTEM_ID, own_component_id=GCS_COMPONENT_ID
-            )
-            self.add_service(client)
+            self.missions.add(event.system_id)
             for msg_id, rate_hz in self.stream_rates_hz.items():
                 interval_us = round(1e6 / rate_hz) if rate_hz > 0 else -1
                 self.commands.send_long(
@@ -472,12 +527,16 @@ class GroundStation(Node):
             if self._roll_call_s is None and len(self.clients) == 1:
                 self._roll_call_s = now_s + ROLL_CALL_S
             if self._resumed:
-                client.download(now_s)
+                self.missions.download(event.system_id, now_s)
                 self._downloading.add(event.system_id)
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleLost) and event.system_id in self.clients:
             self.strategy.vehicle_lost(event.system_id, t)
-        elif isinstance(event, VehicleFound) and event.system_id in self.clients:
+        elif (
+            isinstance(event, VehicleFound)
+            and event.system_id in self.clients
+            and not self._clash(event.system_id)
+        ):
             self.strategy.vehicle_found(event.system_id, t)
         elif isinstance(event, VehicleRebooted) and event.system_id in self.clients:
             self.dispatcher.vehicle_rebooted(event.system_id)
@@ -491,7 +550,9 @@ class GroundStation(Node):
         # Once per second of a vehicle's clock is plenty (positions come at 1 Hz).
         for sid in self.fleet.online():
             view = self.fleet.vehicles[sid]
-            if sid not in self.clients or view.north_m is None or view.east_m is None:
+            if sid not in self.clients or self._clash(sid):
+                continue
+            if view.north_m is None or view.east_m is None:
                 continue
             time_s = view.time_s or 0.0
             if time_s < self._watched_s.get(sid, -math.inf) + WATCH_PERIOD_S:
@@ -521,7 +582,7 @@ class GroundStation(Node):
                     current=seq == 0,
                 )
             )
-        self.clients[sid].upload(items, now_s)
+        self.missions.upload(sid, items, now_s)
         self._log(self.sim_time_s, PlanSent(sid, tuple((w.north_m, w.east_m) for w in waypoints)))
 
     def stop(self, reason: str) -> None:
@@ -570,6 +631,7 @@ class GroundStation(Node):
             f"targets={len(targets)} pinpointed={pinned} "
             f"coverage={100 * self.strategy.coverage_fraction():5.1f}%{signing_text([self])}"
             + "".join(f"; {notice}" for notice in notices)
+            + "".join(f"; {warning}" for warning in self.clash_warnings())
             + self._warning_text()
         )
 
@@ -615,6 +677,7 @@ class GroundStation(Node):
             "upload_resends": {str(s): self.dispatcher.resends(s) for s in sids},
             "signing": self._signing_report(),
             "signing_notices": list(self.signing_notices),
+            "id_clashes": [dict(record) for record in self.id_clashes],
         }
 
     def _signing_report(self) -> dict[str, Any] | None:

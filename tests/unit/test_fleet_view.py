@@ -209,3 +209,18 @@ def test_a_track_of_many_hours_is_thinned_and_never_holds_more_than_its_bound() 
     times = [t for t, _, _ in track]
     assert times == sorted(times) and times[0] == 0.0 and times[-1] >= hours_s - 4
     assert max(b - a for a, b in itertools.pairwise(times)) <= 4.0
+
+
+def test_two_clocks_interleaved_are_no_reboot_and_mission_time_runs_at_their_pace() -> None:
+    # Two vehicles answering as system 1, booted 6 s apart: every switch back to the older
+    # clock was a new reboot, and each pushed mission time on by 6 s (600 s of mission time
+    # in one wall second at 5 Hz each). The older clock never stays behind for
+    # REBOOT_CONFIRM_S, so it is no reboot (the clash watch tells two vehicles apart).
+    view = FleetView(ORIGIN)
+    view.handle_message(heartbeat(1), 0.0)
+    view.take_events()
+    for k in range(100):
+        view.handle_message(position(1, 10_000 + 200 * k), 1.0 + 0.2 * k)
+        view.handle_message(position(1, 4_000 + 200 * k), 1.1 + 0.2 * k)
+    assert view.take_events() == []
+    assert 29.0 <= view.sim_time_s <= 30.0
