@@ -22,7 +22,7 @@ import yaml
 
 from geometry.frames import GeoOrigin
 
-STRATEGIES = ("paper", "lawnmower", "random")
+STRATEGIES = ("paper", "adaptive", "lawnmower", "random")
 
 #: Waypoint acceptance radius and primary-sensor scan radius a vehicle accepts, metres
 #: (its ``WP_RADIUS_M`` and ``SCAN_RADIUS_M`` parameter ranges).

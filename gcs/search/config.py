@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 from protocol.mission_file import Area, SearchSpec
 
-STRATEGIES = ("paper", "lawnmower", "random")
+STRATEGIES = ("paper", "adaptive", "lawnmower", "random")
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,8 @@ class SearchConfig:
     vehicle_ids : tuple of int
         MAVLink system ids of the fleet.
     strategy : str
-        ``"paper"`` (taboo evolutionary search), ``"lawnmower"`` or ``"random"``.
+        ``"paper"`` (taboo evolutionary search), ``"adaptive"`` (coverage-rate evolutionary
+        search on flyable paths, :mod:`gcs.search.adaptive`), ``"lawnmower"`` or ``"random"``.
     seed : int
         The mission's seed; the caller seeds the generator it passes to
         :func:`gcs.search.make_strategy` with it.
@@ -92,6 +93,12 @@ class SearchConfig:
     role_handover_s : float
         Mission seconds a vehicle must stay lost (after the link watchdog's 3 s) before
         its role and search points move to others; one heard again sooner keeps them.
+    speed_mps : float
+        The vehicles' cruise speed, m/s (the Puma's trim, 42.08 m/s).
+    turn_rate_limit_radps : float
+        The vehicles' turn-rate limit outside avoidance, rad/s (the heading filter's
+        0.07 rad/s): with `speed_mps` it sets the turning radius the adaptive search
+        plans with.
     """
 
     area: Area
@@ -109,6 +116,8 @@ class SearchConfig:
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
     sweep_leg_m: float = 1200.0
     role_handover_s: float = 10.0
+    speed_mps: float = 42.08
+    turn_rate_limit_radps: float = 0.07
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -124,6 +133,12 @@ class SearchConfig:
     def detection_range_m(self) -> float:
         """Largest distance between the centres at which the fitness is positive, metres."""
         return self.scan_radius_m + self.target_radius_m
+
+    @property
+    def turn_radius_m(self) -> float:
+        """Radius of the tightest turn at cruise speed, ``speed / turn-rate limit``, metres
+        (601 m for the Puma)."""
+        return self.speed_mps / self.turn_rate_limit_radps
 
     def coverage_warnings(self) -> list[str]:
         """One line per setting that makes the chromosome grid too coarse for the sensor.

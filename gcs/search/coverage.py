@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +18,17 @@ from numpy.typing import NDArray
 from gcs.search.chromosome import ChromosomeGrid
 from geometry.compiled import kernel
 from protocol.mission_file import Area
+
+
+class RasterLayout(NamedTuple):
+    """Where a raster's cells are: what compiled code over its counts needs (metres)."""
+
+    north_centres_m: NDArray[np.float64]
+    east_centres_m: NDArray[np.float64]
+    north_lo_m: float
+    east_lo_m: float
+    cell_north_m: float
+    cell_east_m: float
 
 
 class CellRaster:
@@ -58,6 +70,17 @@ class CellRaster:
                 self._cell_east_m,
                 delta,
             )
+        )
+
+    def layout(self) -> RasterLayout:
+        """The cell centres, the area's low corner and the cell size."""
+        return RasterLayout(
+            self._north_m,
+            self._east_m,
+            self._north_lo_m,
+            self._east_lo_m,
+            self._cell_north_m,
+            self._cell_east_m,
         )
 
     def disk(self, north_m: float, east_m: float, radius_m: float) -> NDArray[np.bool_]:
@@ -163,6 +186,8 @@ class Coverage:
             max(1, math.ceil((area.north_m[1] - area.north_m[0]) / cell_m)),
             max(1, math.ceil((area.east_m[1] - area.east_m[0]) / cell_m)),
         )
+        self._area = area
+        self._shape = shape
         self._scanned = CellRaster(area, *shape)
         self._given_up = CellRaster(area, *shape)
         self._searched_codes = CellRaster(area, grid.cells_per_axis, grid.cells_per_axis)
@@ -175,6 +200,10 @@ class Coverage:
     def scan_radius_m(self) -> float:
         """Radius of the scan circle, metres."""
         return self._scan_radius_m
+
+    def blank_raster(self) -> CellRaster:
+        """An empty raster of the same cells as the searched ground (for other bookkeeping)."""
+        return CellRaster(self._area, *self._shape)
 
     def mark_scan(self, north_m: float, east_m: float) -> None:
         """Record a reading taken at a position: its scan circle is searched."""

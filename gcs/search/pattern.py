@@ -37,3 +37,11 @@ class SearchPattern(Protocol):
     def exhausted(self) -> bool:
         """Whether the pattern has nothing left to search."""
         ...
+
+
+class PositionObserver(Protocol):
+    """A pattern that also wants every reading's position (the swarm core passes it on)."""
+
+    def observe(self, vehicle_id: int, now_s: float, north_m: float, east_m: float) -> None:
+        """A primary-sensor reading was taken at this position."""
+        ...

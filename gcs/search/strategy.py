@@ -1,4 +1,4 @@
-"""The swarm search the ground station drives: one interface, three search patterns.
+"""The swarm search the ground station drives: one interface, four search patterns.
 
 :class:`SwarmSearch` holds what every strategy shares: migration into the area, the
 searched-area bookkeeping, target detection and pinpointing, role allocation and each
@@ -18,17 +18,19 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
 
+from gcs.search.adaptive import AdaptiveSearch
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.paper import TabooEvolutionarySearch
-from gcs.search.pattern import SearchPattern
+from gcs.search.pattern import PositionObserver, SearchPattern
 from gcs.search.pinpoint import TargetTrack, adaptive_mutation, crossing_pass
 from gcs.search.records import (
     AreaExhausted,
@@ -131,6 +133,11 @@ class SwarmSearch:
         Where searching vehicles go.
     rng : numpy.random.Generator
         Seeded generator for the adaptive algorithm's mutations.
+    observers : sequence of PositionObserver
+        Told every reading's position (a pattern that keeps its own searched ground).
+    passes_at_once : bool
+        Pinpointers fly crossing passes over the estimate from the detection on, instead
+        of the paper's adaptive mutation until the fit is finer than the grid.
     """
 
     def __init__(
@@ -140,12 +147,16 @@ class SwarmSearch:
         coverage: Coverage,
         pattern: SearchPattern,
         rng: np.random.Generator,
+        observers: Sequence[PositionObserver] = (),
+        passes_at_once: bool = False,
     ) -> None:
         self._config = config
         self._grid = grid
         self._coverage = coverage
         self._pattern = pattern
         self._rng = rng
+        self._observers = tuple(observers)
+        self._passes_at_once = passes_at_once
         self._alive = set(config.vehicle_ids)
         self._role = dict.fromkeys(config.vehicle_ids, SEARCH)
         self._entered: set[int] = set()
@@ -174,6 +185,8 @@ class SwarmSearch:
         self._hand_over_silent(now_s)
         self._position[vehicle_id] = (north_m, east_m)
         self._coverage.mark_scan(north_m, east_m)
+        for observer in self._observers:
+            observer.observe(vehicle_id, now_s, north_m, east_m)
         if self._coverage.complete():
             self._note_exhaustion(now_s)
         plan = self._plans.setdefault(vehicle_id, deque())
@@ -377,7 +390,7 @@ class SwarmSearch:
                 self._active = None
                 self._assign(now_s, f"t{track.target_id} pinpointed")
             self._note_exhaustion(now_s)
-        elif track is self._active and track.good_for_passes():
+        elif track is self._active and (self._passes_at_once or track.good_for_passes()):
             self._drop_stale_passes(track)
 
     def _drop_stale_passes(self, track: TargetTrack) -> None:
@@ -572,7 +585,7 @@ class SwarmSearch:
         if track is None:
             raise RuntimeError(f"vehicle {vehicle_id} pinpoints, but no target is in hand")
         acceptance_m = self._config.acceptance_radius_m
-        if track.good_for_passes():
+        if self._passes_at_once or track.good_for_passes():
             centre = track.centre()
             range_m = self._config.detection_range_m
             entry, leave = crossing_pass(
@@ -609,6 +622,11 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
     grid = ChromosomeGrid(config.area, config.bits_per_axis)
     coverage = Coverage(grid, config.scan_radius_m, config.taboo_radius_m)
     pattern: SearchPattern
+    if config.strategy == "adaptive":
+        adaptive = AdaptiveSearch(config, coverage, rng)
+        return SwarmSearch(
+            config, grid, coverage, adaptive, rng, observers=(adaptive,), passes_at_once=True
+        )
     if config.strategy == "paper":
         pattern = TabooEvolutionarySearch(
             grid, TabooList(grid, coverage, config.taboo_radius_m), rng
