@@ -97,10 +97,12 @@ class Pose:
 
 @dataclass(frozen=True)
 class Leg:
-    """One planned leg: the waypoint sent, the path's samples and the pose it ends in."""
+    """One planned leg: the waypoint sent, the path's samples (metres, rows north and
+    east), the poses it starts and ends in and its length (metres)."""
 
     waypoint: tuple[float, float]
     samples: NDArray[np.float64]
+    start: Pose
     end: Pose
     length_m: float
 
@@ -136,7 +138,7 @@ def _leg(
     arc = (side * (theta_t - theta_0)) % (2.0 * math.pi)
     if arc > 2.0 * math.pi - 1e-9:
         arc = 0.0
-    heading_t = theta_t + side * 0.5 * math.pi
+    heading_t = wrap_pi_one(theta_t + side * 0.5 * math.pi)
     tangent_n = centre_n + radius_m * math.cos(theta_t)
     tangent_e = centre_e + radius_m * math.sin(theta_t)
     switch_n = to_north_m - acceptance_m * math.cos(heading_t)
@@ -297,7 +299,7 @@ def plan_leg(
     )  # fmt: skip
     if not ok:
         return None
-    return Leg(waypoint, out[:n].copy(), Pose(end_n, end_e, end_heading), length_m)
+    return Leg(waypoint, out[:n].copy(), start, Pose(end_n, end_e, end_heading), length_m)
 
 
 class AdaptiveSearch:
@@ -442,13 +444,13 @@ class AdaptiveSearch:
         """The vehicle's planned legs not yet flown, in order."""
         return list(self._legs.get(vehicle_id, ()))
 
-    def gain_per_second(
-        self, vehicle_id: int, start: Pose, waypoints: Sequence[tuple[float, float]]
-    ) -> float:
-        """Fitness of one chromosome of a vehicle from a pose: worth of the new area per
-        second of flight, m^2/s (-inf if a leg cannot be flown)."""
+    def new_area_per_second(self, start: Pose, waypoints: Sequence[tuple[float, float]]) -> float:
+        """Ground a path through `waypoints` from `start` newly clears per second of flight
+        (neither cleared nor planned; the gain before shares and the edge bonus), m^2/s;
+        -inf if a leg cannot be flown."""
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
-        return float(self._fitness(start, genes, self._worth(vehicle_id, start))[0])
+        worth = ((self._cleared.counts == 0) & (self._planned.counts == 0)).astype(np.float64)
+        return float(self._fitness(start, genes, worth)[0])
 
     # --- internals --------------------------------------------------------------------
 

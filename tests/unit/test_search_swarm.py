@@ -344,7 +344,7 @@ def test_random_search_covers_most_of_the_area_in_time() -> None:
     assert all(f.strategy.next_waypoints(v, f.now_s, 2)[0].why == "search" for v in (1, 2, 3, 4))
 
 
-@pytest.mark.parametrize("strategy", ["lawnmower", "random"])
+@pytest.mark.parametrize("strategy", ["adaptive", "lawnmower", "random"])
 def test_baselines_pinpoint_like_the_paper(strategy: str) -> None:
     f = fleet(strategy, fitness_sigma=0.02)
     f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 3600.0)

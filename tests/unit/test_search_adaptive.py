@@ -1,0 +1,190 @@
+"""The `adaptive` search pattern: flyable legs, the ground they gain, teammates' plans."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.search.adaptive import AdaptiveSearch, Leg, Pose, plan_leg
+from gcs.search.chromosome import ChromosomeGrid
+from gcs.search.config import SearchConfig
+from gcs.search.coverage import Coverage
+from protocol.mission_file import Area
+
+AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+#: A strip one swath wide (W = 2 x 500 m), for hand computations.
+STRIP = Area(north_m=(0.0, 4000.0), east_m=(0.0, 1000.0))
+CONFIG = SearchConfig(area=AREA, vehicle_ids=(1, 2, 3, 4), strategy="adaptive")
+#: The tightest turn the Puma flies at trim: 42.08 m/s at 0.07 rad/s.
+TIGHTEST_M = 42.08 / 0.07
+ACCEPTANCE_M = CONFIG.acceptance_radius_m
+
+
+def search(config: SearchConfig = CONFIG, seed: int = 1) -> AdaptiveSearch:
+    grid = ChromosomeGrid(config.area, config.bits_per_axis)
+    coverage = Coverage(grid, config.scan_radius_m, config.taboo_radius_m)
+    return AdaptiveSearch(config, coverage, np.random.default_rng(seed))
+
+
+def place(pattern: AdaptiveSearch, vehicle_id: int, pose: Pose) -> None:
+    """Two readings a second apart that put the vehicle at `pose`."""
+    back_m = 42.08
+    pattern.observe(
+        vehicle_id,
+        0.0,
+        pose.north_m - back_m * math.cos(pose.heading_rad),
+        pose.east_m - back_m * math.sin(pose.heading_rad),
+    )
+    pattern.observe(vehicle_id, 1.0, pose.north_m, pose.east_m)
+
+
+def assert_flyable(start: Pose, samples: np.ndarray) -> None:
+    """No turn tighter than the Puma's: between successive sample chords the direction
+    turns by at most their mean length over the tightest radius, from the start heading on,
+    and never reverses."""
+    points = [np.array([start.north_m, start.east_m])]
+    for p in samples:
+        if np.linalg.norm(p - points[-1]) > 1e-6:
+            points.append(p)
+    headings = [start.heading_rad]
+    lengths = [0.0]
+    for a, b in itertools.pairwise(points):
+        d = b - a
+        headings.append(math.atan2(d[1], d[0]))
+        lengths.append(float(np.linalg.norm(d)))
+    for k in range(1, len(headings)):
+        turn = abs(math.remainder(headings[k] - headings[k - 1], 2.0 * math.pi))
+        allowed = 0.5 * (lengths[k - 1] + lengths[k]) / TIGHTEST_M
+        assert turn <= allowed + 1e-9, (k, turn, allowed)
+
+
+poses = st.builds(
+    Pose,
+    st.floats(-1000.0, 5000.0),
+    st.floats(-1000.0, 5000.0),
+    st.floats(-math.pi, math.pi),
+)
+points = st.tuples(st.floats(-1000.0, 5000.0), st.floats(-1000.0, 5000.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(start=poses, point=points)
+def test_every_leg_is_flyable_and_ends_heading_for_its_waypoint(
+    start: Pose, point: tuple[float, float]
+) -> None:
+    radius_m = 1.2 * TIGHTEST_M
+    leg = plan_leg(start, point, radius_m, ACCEPTANCE_M)
+    # The guidance turns toward the side the point lies on; the circle it turns on.
+    bearing = math.atan2(point[1] - start.east_m, point[0] - start.north_m)
+    side = 1.0 if math.remainder(bearing - start.heading_rad, 2.0 * math.pi) >= 0.0 else -1.0
+    centre = (
+        start.north_m - side * radius_m * math.sin(start.heading_rad),
+        start.east_m + side * radius_m * math.cos(start.heading_rad),
+    )
+    d = math.dist(centre, point)
+    if leg is None:
+        # Only a point the guidance cannot turn onto (inside the circle), or one it
+        # would be within acceptance of before the turn ends, has no leg.
+        assert d <= radius_m or d * d - radius_m * radius_m < ACCEPTANCE_M**2
+        return
+    assert d > radius_m
+    assert_flyable(start, leg.samples)
+    # It ends where the vehicle switches to the next waypoint, heading straight for it.
+    end = (leg.end.north_m, leg.end.east_m)
+    assert math.dist(end, point) == pytest.approx(ACCEPTANCE_M)
+    towards = math.atan2(point[1] - end[1], point[0] - end[0])
+    assert math.remainder(leg.end.heading_rad - towards, 2.0 * math.pi) == pytest.approx(
+        0.0, abs=1e-9
+    )
+    assert np.allclose(leg.samples[-1], end)
+    steps = np.linalg.norm(np.diff(leg.samples, axis=0), axis=1)
+    assert steps.max() <= 100.0 + 1e-6
+
+
+@settings(max_examples=40, deadline=None)
+@given(start=poses, seed=st.integers(0, 2**16))
+def test_plans_chain_into_one_flyable_path_from_any_pose(start: Pose, seed: int) -> None:
+    pattern = search(seed=seed)
+    place(pattern, 1, start)
+    at = (start.north_m, start.east_m)
+    for _ in range(4):
+        point = pattern.next_point(1, *at)
+        assert point is not None
+        at = point
+    legs: list[Leg] = pattern.legs(1)
+    assert len(legs) == 4
+    for before, after in itertools.pairwise(legs):
+        assert after.start == before.end
+    assert_flyable(legs[0].start, np.concatenate([leg.samples for leg in legs]))
+
+
+def strip_search() -> AdaptiveSearch:
+    return search(SearchConfig(area=STRIP, vehicle_ids=(1, 2), strategy="adaptive"))
+
+
+# Straight up the middle of the strip from 1000 m south of it, to a waypoint 3200 m
+# north of its edge: the leg ends 200 m short, at 3000 m, after 4000 m of flight.
+NORTH = Pose(-1000.0, 500.0, 0.0)
+WAYPOINT = (3200.0, 500.0)
+SECONDS = 4000.0 / 42.08
+DETECTION_M = 500.0
+
+
+def test_a_straight_leg_over_open_ground_gains_its_swath_per_second() -> None:
+    # Every target centre within the detection range (500 m) of the path is ruled out:
+    # the strip's full width from 0 to 3000 m, and a half disc beyond the end.
+    swath_m2 = 1000.0 * 3000.0 + 0.5 * math.pi * DETECTION_M**2
+    rate = strip_search().new_area_per_second(NORTH, [WAYPOINT])
+    assert rate == pytest.approx(swath_m2 / SECONDS, rel=0.03)
+
+
+def test_ground_a_reading_has_cleared_is_not_gained_again() -> None:
+    pattern = strip_search()
+    for north_m in np.arange(0.0, 1500.0 + 1e-9, 25.0):
+        pattern.observe(2, float(north_m), float(north_m), 500.0)
+    # Readings up to 1500 m rule out the strip to 1500 m and the half disc beyond: what
+    # the leg still gains is the strip from 1500 to 3000 m.
+    rate = pattern.new_area_per_second(NORTH, [WAYPOINT])
+    assert rate == pytest.approx(1000.0 * 1500.0 / SECONDS, rel=0.05)
+
+
+def test_a_teammates_planned_leg_counts_as_searched_until_its_plan_is_dropped() -> None:
+    pattern = search()
+    fresh = search()
+    teammate = Pose(-300.0, 500.0, math.radians(45.0))
+    place(pattern, 2, teammate)
+    place(fresh, 2, teammate)
+    point = pattern.next_point(2, teammate.north_m, teammate.east_m)
+    assert point is not None
+    (leg,) = pattern.legs(2)
+    before = fresh.new_area_per_second(leg.start, [leg.waypoint])
+    assert before > 0.5 * 2.0 * DETECTION_M * 42.08  # mostly new ground
+    # Flying the teammate's leg again gains nothing, nor does most of any leg along it.
+    assert pattern.new_area_per_second(leg.start, [leg.waypoint]) == 0.0
+    pattern.release(2, [point], None)
+    assert pattern.new_area_per_second(leg.start, [leg.waypoint]) == before
+
+
+def test_the_next_vehicle_plans_beside_a_teammates_leg_not_over_it() -> None:
+    pattern = search()
+    for v in (1, 2):
+        place(pattern, v, Pose(-300.0, -300.0 + 400.0 * v, math.radians(45.0)))
+    first = pattern.next_point(1, -300.0, 100.0)
+    second = pattern.next_point(2, -300.0, 500.0)
+    assert first is not None and second is not None
+    (leg_1,), (leg_2,) = pattern.legs(1), pattern.legs(2)
+    alone = search()
+    place(alone, 2, Pose(-300.0, 500.0, math.radians(45.0)))
+    # Vehicle 2's leg gains at least two thirds of what it would alone.
+    shared = search()
+    place(shared, 2, Pose(-300.0, 500.0, math.radians(45.0)))
+    for north_m, east_m in leg_1.samples:
+        shared.observe(1, 0.0, float(north_m), float(east_m))
+    assert shared.new_area_per_second(leg_2.start, [leg_2.waypoint]) >= (
+        2.0 / 3.0 * alone.new_area_per_second(leg_2.start, [leg_2.waypoint])
+    )
