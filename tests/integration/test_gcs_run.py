@@ -275,3 +275,24 @@ def test_gcs_serve_writes_report_and_paths_when_the_whole_fleet_goes_silent(
     assert (out / "paths.png").stat().st_size > 0
     events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
     assert events[-1]["kind"] == "MissionEnded" and events[-1]["reason"] == "fleet silent"
+
+
+def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
+    tmp_path: Path,
+) -> None:
+    """`search.strategy: adaptive` over real UDP: the fleet as a process, the paper's set-up
+    cut to 400 s (the lockstep run of seed 1 pinpoints at 259 s)."""
+    text = (ROOT / "missions" / "paper.yaml").read_text()
+    adaptive = text.replace("strategy: paper", "strategy: adaptive").replace(
+        "time_limit_s: 3600", "time_limit_s: 400"
+    )
+    assert adaptive.count("adaptive") == 1 and "time_limit_s: 400" in adaptive
+    mission = write_mission(tmp_path, adaptive)
+    out = tmp_path / "run"
+    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", f"{SPEEDUP:g}"], 120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report, truth = load(out, "report.json"), load(out, "truth.json")
+    assert report["strategy"] == "adaptive"
+    assert max(errors_m(report, truth)) <= 50.0
+    assert truth["min_vehicle_separation_m"] > 100.0
+    assert_no_collision(truth)
