@@ -356,11 +356,6 @@ class AdaptiveSearch:
         self._poses: dict[int, Pose] = {}
         self._heading_sample: dict[int, tuple[float, float, float]] = {}
         self._population: dict[int, NDArray[np.float64]] = {}
-        # Until its readings come in, a vehicle is where the mission starts it, heading
-        # for the area's centre (as the simulator starts it).
-        for v, (north_m, east_m) in zip(config.vehicle_ids, config.starts_ne, strict=False):
-            heading = math.atan2(self._centre[1] - east_m, self._centre[0] - north_m)
-            self._poses[v] = Pose(north_m, east_m, heading)
 
     @property
     def turn_radius_m(self) -> float:
@@ -497,17 +492,13 @@ class AdaptiveSearch:
 
     def _start_pose(self, vehicle_id: int, north_m: float, east_m: float) -> Pose:
         # The end pose of the vehicle's last planned leg if the plan ends there; its pose
-        # if the plan is empty or nothing was heard from it yet; else (a detour or pinpoint
-        # point ends the plan) the point, reached on the line from where the vehicle is.
+        # if the plan is empty; else (a migration or pinpoint point ends the plan) the
+        # point, reached on the line from where the vehicle is.
         legs = self._legs.get(vehicle_id)
         if legs and legs[-1].waypoint == (north_m, east_m):
             return legs[-1].end
         pose = self._poses.get(vehicle_id)
-        if pose is not None and (
-            vehicle_id not in self._heading_sample
-            or math.hypot(pose.north_m - north_m, pose.east_m - east_m) < 1.0
-        ):
-            # No reading yet (the vehicle is where it starts) or the plan is empty.
+        if pose is not None and math.hypot(pose.north_m - north_m, pose.east_m - east_m) < 1.0:
             return pose
         if pose is None:
             from_n, from_e = 2.0 * north_m - self._centre[0], 2.0 * east_m - self._centre[1]

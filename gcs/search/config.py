@@ -102,10 +102,6 @@ class SearchConfig:
         The vehicles' turn-rate limit outside avoidance, rad/s (the heading filter's
         0.07 rad/s): with `speed_mps` it sets the turning radius the adaptive search
         plans with.
-    starts_ne : tuple of (north_m, east_m)
-        Where the vehicles start, in `vehicle_ids` order (the mission's ``swarm:``
-        section); empty if not known. The adaptive search shares the ground out from
-        there before the first readings come in.
     """
 
     area: Area
@@ -125,7 +121,6 @@ class SearchConfig:
     role_handover_s: float = 10.0
     speed_mps: float = 42.08
     turn_rate_limit_radps: float = 0.07
-    starts_ne: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -134,8 +129,6 @@ class SearchConfig:
             raise ValueError(f"vehicle ids must be distinct and non-empty, got {self.vehicle_ids}")
         if not 1 <= self.bits_per_axis <= 8:
             raise ValueError(f"bits_per_axis must be in 1..8, got {self.bits_per_axis}")
-        if self.starts_ne and len(self.starts_ne) != len(self.vehicle_ids):
-            raise ValueError(f"starts_ne must give one start per vehicle, got {self.starts_ne}")
         if self.pinpointers < 1:
             raise ValueError(f"pinpointers must be >= 1, got {self.pinpointers}")
 
@@ -182,15 +175,10 @@ class SearchConfig:
 
     @classmethod
     def from_mission(
-        cls,
-        area: Area,
-        search: SearchSpec,
-        vehicle_ids: Sequence[int],
-        starts_ne: Sequence[tuple[float, float]] = (),
+        cls, area: Area, search: SearchSpec, vehicle_ids: Sequence[int]
     ) -> SearchConfig:
         """Build from a loaded mission's area and search sections (see protocol.mission_file)."""
         return cls(
-            starts_ne=tuple(starts_ne),
             area=area,
             vehicle_ids=tuple(vehicle_ids),
             strategy=search.strategy,

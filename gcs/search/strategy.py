@@ -138,9 +138,6 @@ class SwarmSearch:
     passes_at_once : bool
         Pinpointers fly crossing passes over the estimate from the detection on, instead
         of the paper's adaptive mutation until the fit is finer than the grid.
-    migration : bool
-        Send each vehicle to a migration point inside the area first (the paper's
-        Migration mode); without it the pattern plans from where the vehicle starts.
     """
 
     def __init__(
@@ -152,7 +149,6 @@ class SwarmSearch:
         rng: np.random.Generator,
         observers: Sequence[PositionObserver] = (),
         passes_at_once: bool = False,
-        migration: bool = True,
     ) -> None:
         self._config = config
         self._grid = grid
@@ -161,7 +157,6 @@ class SwarmSearch:
         self._rng = rng
         self._observers = tuple(observers)
         self._passes_at_once = passes_at_once
-        self._migration = migration
         self._alive = set(config.vehicle_ids)
         self._role = dict.fromkeys(config.vehicle_ids, SEARCH)
         self._entered: set[int] = set()
@@ -523,11 +518,7 @@ class SwarmSearch:
         start = self._plan_end(vehicle_id)
         if self._role[vehicle_id] != SEARCH:
             return self._pinpoint_points(vehicle_id, start)
-        if (
-            self._migration
-            and vehicle_id not in self._entered
-            and vehicle_id not in self._migration_issued
-        ):
+        if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:
             self._migration_issued.add(vehicle_id)
             north_m, east_m = self._migration_point(vehicle_id, start)
             return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
@@ -634,14 +625,7 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
     if config.strategy == "adaptive":
         adaptive = AdaptiveSearch(config, coverage, rng)
         return SwarmSearch(
-            config,
-            grid,
-            coverage,
-            adaptive,
-            rng,
-            observers=(adaptive,),
-            passes_at_once=True,
-            migration=False,
+            config, grid, coverage, adaptive, rng, observers=(adaptive,), passes_at_once=True
         )
     if config.strategy == "paper":
         pattern = TabooEvolutionarySearch(

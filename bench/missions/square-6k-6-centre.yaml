@@ -1,0 +1,21 @@
+# Generalisation check for the adaptive search (not tuned on): six Pumas enter
+# a 6 km square from below the middle of its south side, one target per seed.
+name: square-6k-6-centre
+origin: {lat: 55.8721, lon: -4.2882}
+altitude_m: 1228.65
+area: {north_m: [0, 6000], east_m: [0, 6000]}
+swarm:
+  size: 6
+  entry: {north_m: -300, east_m: 2000}
+  spacing_m: 400
+search:
+  strategy: adaptive
+  bits_per_axis: 4
+  taboo_radius_m: 200
+  acceptance_radius_m: 200
+  pinpointers: 3
+  time_limit_s: 600
+  seed: 1
+world:
+  random_targets: {count: 1, radius_m: 250}
+  obstacles: []
