@@ -28,9 +28,12 @@ the path the vehicle really flies through those waypoints, from where its plan e
   flown (its own included) is drawn on a second raster of counts, and a cell under a
   planned leg is worth nothing to a candidate. A leg is taken off once its waypoint is
   reached (the readings have cleared its ground by then) or the plan is dropped.
-- **The gain** of a chromosome is the number of cells neither cleared nor planned within
-  the detection range of its path, sampled every :data:`SAMPLE_STEP_M` (each cell counted
-  once per chromosome), times the cell area, divided by the path's flight time.
+- **The gain** of a chromosome is the worth of the cells neither cleared nor planned
+  within the detection range of its path, sampled every :data:`SAMPLE_STEP_M` (each cell
+  counted once per chromosome), times the cell area, divided by the path's flight time.
+  A cell's worth is the planning vehicle's share of it (nearer the end of its own plan
+  than of a teammate's: a soft Voronoi split, :data:`SHARE_SCALE_M`), raised by
+  :data:`EDGE_BONUS` where its surroundings are already searched or outside the area.
 
 Each time a vehicle needs a point the population is seeded (last time's survivors with
 their first waypoint dropped, points straight ahead, random cells still open), then
@@ -84,6 +87,12 @@ EVAL_STRIDE = 2
 #: Scale of the shares, metres: a cell a teammate's plan ends this much nearer to is
 #: worth 1 / (1 + e) = 0.27 of it to the vehicle planning, one equally near 0.5.
 SHARE_SCALE_M = 300.0
+#: A cell whose surroundings (within the detection range) are all searched or outside the
+#: area is worth 1 + EDGE_BONUS times one in open ground. Paths that clear as much either
+#: way then run along the edges and what is searched, instead of leaving slivers that
+#: nothing is worth flying to until late (a target on the edge of a 3 km square found
+#: at 445 s).
+EDGE_BONUS = 0.3
 
 
 @dataclass(frozen=True)
@@ -484,7 +493,26 @@ class AdaptiveSearch:
             )
         )
         share = 1.0 / (1.0 + np.exp(np.clip((own_m - other_m) / SHARE_SCALE_M, -50.0, 50.0)))
-        return np.where(open_cells.ravel(), share, 0.0).reshape(open_cells.shape)
+        return np.where(open_cells.ravel(), share, 0.0).reshape(open_cells.shape) * (
+            1.0 + EDGE_BONUS * self._enclosure(open_cells)
+        )
+
+    def _enclosure(self, open_cells: NDArray[np.bool_]) -> NDArray[np.float64]:
+        # Per cell, the fraction of the square of half side the detection range round it
+        # that is not open (cleared, planned or outside the area), by a summed-area table.
+        half = max(1, round(self._reach_m / self._layout.cell_north_m))
+        closed = np.pad((~open_cells).astype(np.float64), half + 1, constant_values=1.0)
+        table = closed.cumsum(axis=0).cumsum(axis=1)
+        rows, cols = open_cells.shape
+        side = 2 * half + 1
+        i, j = np.arange(rows)[:, None] + 1, np.arange(cols)[None, :] + 1
+        window = (
+            table[i + side - 1, j + side - 1]
+            - table[i - 1, j + side - 1]
+            - table[i + side - 1, j - 1]
+            + table[i - 1, j - 1]
+        )
+        return np.asarray(window / (side * side))
 
     def _unplan(self, leg: Leg) -> None:
         for north_m, east_m in leg.samples:
