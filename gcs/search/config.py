@@ -8,14 +8,13 @@ from dataclasses import dataclass, field
 
 from protocol.mission_file import Area, SearchSpec
 
-STRATEGIES = ("paper", "lawnmower", "random")
+STRATEGIES = ("paper", "adaptive", "lawnmower", "random")
 
 #: The Puma's trim speed (the paper's 81.8 kt), the speed the vehicles search at, m/s.
 TRIM_SPEED_MPS = 42.08
-#: The vehicles' turning radius at trim, metres: 42.08 m/s at the heading filter's
-#: 0.07 rad/s turn-rate limit (601 m), widened 20 % for the filter's lag, as the vehicle's
-#: own reachability check assumes (721 m).
-TURN_RADIUS_M = 1.2 * TRIM_SPEED_MPS / 0.07
+#: The turning circle planned with, as a multiple of speed / turn-rate limit: the heading
+#: filter's lag opens the turn (the vehicle's own reachability check assumes as much).
+TURN_RADIUS_MARGIN = 1.2
 
 
 @dataclass(frozen=True)
@@ -68,7 +67,8 @@ class SearchConfig:
     vehicle_ids : tuple of int
         MAVLink system ids of the fleet.
     strategy : str
-        ``"paper"`` (taboo evolutionary search), ``"lawnmower"`` or ``"random"``.
+        ``"paper"`` (taboo evolutionary search), ``"adaptive"`` (coverage-rate evolutionary
+        search on flyable paths, :mod:`gcs.search.adaptive`), ``"lawnmower"`` or ``"random"``.
     seed : int
         The mission's seed; the caller seeds the generator it passes to
         :func:`gcs.search.make_strategy` with it.
@@ -99,6 +99,12 @@ class SearchConfig:
     role_handover_s : float
         Mission seconds a vehicle must stay lost (after the link watchdog's 3 s) before
         its role and search points move to others; one heard again sooner keeps them.
+    speed_mps : float
+        The vehicles' cruise speed, m/s (the Puma's trim, 42.08 m/s).
+    turn_rate_limit_radps : float
+        The vehicles' turn-rate limit outside avoidance, rad/s (the heading filter's
+        0.07 rad/s): with `speed_mps` it sets the turning radius the adaptive search
+        plans with.
     """
 
     area: Area
@@ -116,6 +122,8 @@ class SearchConfig:
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
     sweep_leg_m: float = 1200.0
     role_handover_s: float = 10.0
+    speed_mps: float = TRIM_SPEED_MPS
+    turn_rate_limit_radps: float = 0.07
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -136,6 +144,13 @@ class SearchConfig:
     def detection_range_m(self) -> float:
         """Largest distance between the centres at which the fitness is positive, metres."""
         return self.scan_radius_m + self.target_radius_m
+
+    @property
+    def turn_radius_m(self) -> float:
+        """Radius of the turns the searches plan at cruise speed, metres: ``speed /
+        turn-rate limit`` (601 m for the Puma) widened by :data:`TURN_RADIUS_MARGIN`
+        (721 m)."""
+        return TURN_RADIUS_MARGIN * self.speed_mps / self.turn_rate_limit_radps
 
     def coverage_warnings(self) -> list[str]:
         """One line per setting that makes the chromosome grid too coarse for the sensor.

@@ -20,13 +20,14 @@ from gcs.run_log import event_record
 from gcs.search import SearchConfig, SearchStrategy, make_strategy
 from gcs.search.baselines import LawnmowerSearch
 from gcs.search.chromosome import ChromosomeGrid
-from gcs.search.config import TURN_RADIUS_M
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
 from gcs.search.records import Detection, Pinpointed, RoleChange
 from geometry.circles import fitness
 from protocol.mission_file import Area
 
 AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+#: The turning radius the searches plan with (721 m).
+TURN_RADIUS_M = SearchConfig(area=AREA, vehicle_ids=(1,)).turn_radius_m
 PAPER_TARGET = (2600.0, 2900.0)
 SPEED_MPS = 42.08
 DT_S = 0.2
@@ -407,7 +408,7 @@ def test_random_search_covers_most_of_the_area_in_time() -> None:
     assert all(f.strategy.next_waypoints(v, f.now_s, 2)[0].why == "search" for v in (1, 2, 3, 4))
 
 
-@pytest.mark.parametrize("strategy", ["lawnmower", "random"])
+@pytest.mark.parametrize("strategy", ["adaptive", "lawnmower", "random"])
 def test_baselines_pinpoint_like_the_paper(strategy: str) -> None:
     f = fleet(strategy, fitness_sigma=0.02)
     f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 3600.0)
