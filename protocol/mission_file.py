@@ -155,12 +155,33 @@ class RandomTargets:
 
 
 @dataclass(frozen=True)
+class SensorModel:
+    """How the simulated primary sensor errs (absent from a mission: it is exact).
+
+    Parameters
+    ----------
+    fitness_noise_sd : float
+        Standard deviation of the Gaussian noise added to a reading that sees a target
+        (the result clipped to [0, 1]).
+    detection_probability : float
+        Chance that a reading that sees a target reports it (else it reads 0), 0..1.
+    false_alarm_rate_per_s : float
+        False positives per second per vehicle where no target is in view.
+    """
+
+    fitness_noise_sd: float = 0.0
+    detection_probability: float = 1.0
+    false_alarm_rate_per_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class World:
     """The truth only the simulator reads."""
 
     targets: tuple[Target, ...]
     obstacles: tuple[Obstacle, ...]
     random_targets: RandomTargets | None = None
+    sensor: SensorModel | None = None
 
 
 @dataclass(frozen=True)
@@ -479,7 +500,7 @@ class _Reader:
         )
 
     def world(self, value: Any) -> World:
-        section = self.mapping(value, "world", ("targets", "obstacles", "random_targets"))
+        section = self.mapping(value, "world", ("targets", "obstacles", "random_targets", "sensor"))
         targets = tuple(
             self.target(item, f"world.targets[{i}]")
             for i, item in enumerate(self.items(section.get("targets") or [], "world.targets"))
@@ -502,7 +523,36 @@ class _Reader:
                     250.0,
                 ),
             )
-        return World(targets=targets, obstacles=obstacles, random_targets=random_targets)
+        sensor = None
+        if section.get("sensor") is not None:
+            sensor = self.sensor(section["sensor"], "world.sensor")
+        return World(
+            targets=targets, obstacles=obstacles, random_targets=random_targets, sensor=sensor
+        )
+
+    def sensor(self, value: Any, key: str) -> SensorModel:
+        section = self.mapping(
+            value, key, ("fitness_noise_sd", "detection_probability", "false_alarm_rate_per_s")
+        )
+        return SensorModel(
+            fitness_noise_sd=self.optional(
+                section, "fitness_noise_sd", key, lambda v, k: self.number(v, k, minimum=0), 0.0
+            ),
+            detection_probability=self.optional(
+                section,
+                "detection_probability",
+                key,
+                lambda v, k: self.number(v, k, minimum=0, maximum=1),
+                1.0,
+            ),
+            false_alarm_rate_per_s=self.optional(
+                section,
+                "false_alarm_rate_per_s",
+                key,
+                lambda v, k: self.number(v, k, minimum=0),
+                0.0,
+            ),
+        )
 
     def target(self, value: Any, key: str) -> Target:
         section = self.mapping(value, key, ("north_m", "east_m", "radius_m"))

@@ -56,7 +56,7 @@ class FleetHost:
         ids = list(range(1, n + 1) if system_ids is None else system_ids)
         centre = area_centre(mission)
         self.fleet = make_fleet(
-            mission, [start_pose(mission, s, centre) for s in ids], seed=self.seed
+            mission, [start_pose(mission, s, centre) for s in ids], seed=self.seed, system_ids=ids
         )
         site = VehicleSite(mission.origin, mission.altitude_m)
         # A big fleet's streams start at staggered phases (up to ten, one per ten vehicles):

@@ -15,6 +15,7 @@ import numpy as np
 from protocol.mission_file import Mission, Target
 from simfleet.model import discretise, puma_model
 from simfleet.puma_data import load_puma_tables
+from simfleet.sensors import NoisyPrimarySensor, SensorErrors
 from simfleet.sim import (
     DEFAULT_CONTROL_DT_S,
     DEFAULT_PHYSICS_SUBSTEPS,
@@ -80,8 +81,13 @@ def make_fleet(
     avoidance: bool = True,
     gust_mps: float = 0.0,
     seed: int | None = None,
+    system_ids: Sequence[int] | None = None,
 ) -> Fleet:
-    """A fleet in the mission's world with the mission's sensor and waypoint settings."""
+    """A fleet in the mission's world with the mission's sensor and waypoint settings.
+
+    `system_ids` (default 1, 2, ...) are the vehicles' MAVLink ids, which seed each
+    one's sensor errors where the mission's ``world.sensor`` asks for them.
+    """
     config = VehicleConfig(
         acceptance_radius_m=mission.search.acceptance_radius_m,
         scan_radius_m=mission.search.scan_radius_m,
@@ -89,6 +95,14 @@ def make_fleet(
     )
     dm = discretise(puma_model(load_puma_tables()), DEFAULT_CONTROL_DT_S, DEFAULT_PHYSICS_SUBSTEPS)
     run_seed = mission.search.seed if seed is None else seed
+    model = mission.world.sensor
+    sensor = None
+    if model is not None:
+        ids = range(1, len(starts) + 1) if system_ids is None else system_ids
+        errors = SensorErrors(
+            model.fitness_noise_sd, model.detection_probability, model.false_alarm_rate_per_s
+        )
+        sensor = NoisyPrimarySensor(errors, run_seed, list(ids))
     return Fleet(
         dm,
         world_of(mission, run_seed),
@@ -96,4 +110,5 @@ def make_fleet(
         config,
         np.random.default_rng(run_seed),
         gust_mps=gust_mps,
+        sensor=sensor,
     )

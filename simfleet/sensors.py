@@ -1,7 +1,8 @@
 """What a vehicle perceives: the downward primary sensor and the two proximity sensors.
 
 Primary sensor (paper Fig. 7, Eqn 3): a scan circle under the vehicle; its
-fitness is the largest overlap area / target area over all targets.
+fitness is the largest overlap area / target area over all targets. Exact by
+default; a mission's ``world.sensor`` makes it err (:class:`NoisyPrimarySensor`).
 
 Proximity sensors (paper Fig. 5): two forward-looking sectors, port covering
 relative bearings [-SECTOR_HALF_ANGLE, 0] and starboard [0, +SECTOR_HALF_ANGLE]
@@ -24,6 +25,7 @@ loops it over a fleet.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +85,92 @@ def scan_fitness(
     )
     per_target = fitness(distance_m, scan_radius_m[:, None], targets.radius_m[None, :])
     return np.asarray(per_target.max(axis=1))
+
+
+@dataclass(frozen=True)
+class SensorErrors:
+    """How the primary sensor errs (a mission's ``world.sensor``).
+
+    Parameters
+    ----------
+    fitness_noise_sd : float
+        Standard deviation of the Gaussian noise on a reading that sees a target.
+    detection_probability : float
+        Chance that a reading that sees a target reports it, 0..1.
+    false_alarm_rate_per_s : float
+        False positives per second per vehicle, where no target is in view.
+    """
+
+    fitness_noise_sd: float
+    detection_probability: float
+    false_alarm_rate_per_s: float
+
+
+#: Stream id of the sensor's generators, beside the run seed and the vehicle's id.
+_SENSOR_STREAM = 0x5E4502
+
+
+class NoisyPrimarySensor:
+    """The primary sensor with errors: what each vehicle reads, given the exact fitness.
+
+    A reading that sees a target (exact fitness above 0) is missed (reads 0) with
+    probability ``1 - detection_probability``, else it reads the fitness plus Gaussian
+    noise, clipped to [0, 1]. A reading that sees none is a false positive at
+    ``false_alarm_rate_per_s`` (probability ``1 - exp(-rate * interval)`` per reading),
+    reading a fitness uniform in (0, 1]: each false alarm is one reading, independent of
+    the ones before it. Every vehicle draws from its own generator, seeded by the run
+    seed and its system id, so its readings do not depend on how a fleet is split over
+    processes; the same fleet run reads the same.
+
+    Parameters
+    ----------
+    errors : SensorErrors
+        The error model.
+    run_seed : int
+        The run's seed.
+    system_ids : sequence of int
+        The vehicles' MAVLink system ids, in fleet order.
+    """
+
+    def __init__(self, errors: SensorErrors, run_seed: int, system_ids: Sequence[int]) -> None:
+        self.errors = errors
+        self._rngs = [np.random.default_rng([run_seed, _SENSOR_STREAM, s]) for s in system_ids]
+        self._read_at_s = math.nan
+        self._last: NDArray[np.float64] = np.zeros(len(system_ids))
+
+    def read(
+        self, time_s: float, exact: NDArray[np.float64], interval_s: float
+    ) -> NDArray[np.float64]:
+        """Each vehicle's reading at `time_s` of an exact fitness, one draw per instant.
+
+        Parameters
+        ----------
+        time_s : float
+            Simulation time, seconds: a second call at the same time returns the same
+            readings (a snapshot may be taken more than once per step).
+        exact : ndarray, shape (n,)
+            The exact fitness of each vehicle (:func:`scan_fitness`).
+        interval_s : float
+            Time the reading stands for, seconds (the step), for the false-alarm rate.
+        """
+        if time_s == self._read_at_s:
+            return self._last
+        errors = self.errors
+        false_alarm_p = -math.expm1(-errors.false_alarm_rate_per_s * interval_s)
+        out = np.empty(exact.shape)
+        for i, (rng, f) in enumerate(zip(self._rngs, exact.tolist(), strict=True)):
+            # Three draws per reading whatever happens, so a vehicle's stream of draws
+            # (and every reading after) does not depend on where it flew.
+            u_detect, u_value = rng.random(2)
+            noise = errors.fitness_noise_sd * rng.standard_normal()
+            if f > 0.0:
+                seen = u_detect < errors.detection_probability
+                out[i] = min(max(f + noise, 0.0), 1.0) if seen else 0.0
+            else:
+                out[i] = 1.0 - u_value if u_detect < false_alarm_p else 0.0
+        self._read_at_s = time_s
+        self._last = out
+        return out
 
 
 @dataclass(frozen=True)

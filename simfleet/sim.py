@@ -59,6 +59,7 @@ from simfleet.model import (
 from simfleet.sensors import (
     BEAM_HALF_HEIGHT_M,
     VEHICLE_RADIUS_M,
+    NoisyPrimarySensor,
     ProximityReading,
     proximity_kernel,
     scan_fitness,
@@ -980,6 +981,8 @@ class Fleet:
     gust_mps : float
         Standard deviation of the random body-velocity kick per step (0.2 s),
         m/s (0 for still air).
+    sensor : NoisyPrimarySensor, optional
+        The primary sensor's errors; without, it reads the exact fitness.
 
     Notes
     -----
@@ -996,12 +999,14 @@ class Fleet:
         config: VehicleConfig | Sequence[VehicleConfig],
         rng: np.random.Generator,
         gust_mps: float = 0.0,
+        sensor: NoisyPrimarySensor | None = None,
     ) -> None:
         n = len(starts)
         self._dm = dm
         self._world = world
         self._rng = rng
         self._gust_mps = gust_mps
+        self._sensor = sensor
         self._configs = [config] * n if isinstance(config, VehicleConfig) else list(config)
         if len(self._configs) != n:
             raise ValueError(f"{len(self._configs)} configs for {n} vehicles")
@@ -1164,6 +1169,14 @@ class Fleet:
         body = x[:, S.U : S.W + 1] + np.array([model.trim_u_mps, 0.0, model.trim_w_mps])
         attitude = x[:, S.PHI : S.PSI + 1] + model.trim_attitude_rad
         attitude[:, 2] = wrap_pi(attitude[:, 2])
+        fitness = scan_fitness(
+            st.position_ned_m[:, 0],
+            st.position_ned_m[:, 1],
+            self._world.targets,
+            self._packed.scan_radius_m,
+        )
+        if self._sensor is not None:
+            fitness = self._sensor.read(st.time_s, fitness, self._dm.control_dt_s)
         return FleetSnapshot(
             time_s=st.time_s,
             position_ned_m=st.position_ned_m,
@@ -1171,12 +1184,7 @@ class Fleet:
             body_velocity_mps=body,
             body_rates_radps=x[:, S.P : S.R + 1],
             attitude_rad=attitude,
-            fitness=scan_fitness(
-                st.position_ned_m[:, 0],
-                st.position_ned_m[:, 1],
-                self._world.targets,
-                self._packed.scan_radius_m,
-            ),
+            fitness=fitness,
             proximity=st.proximity,
             heading_offset_rad=st.heading_offset_rad,
         )

@@ -102,6 +102,22 @@ def test_plan_holds_no_world(tmp_path: Path) -> None:
             "<= 1e+06",
         ),
         (("origin: {lat: 55.0, lon: -4.0}\n", ""), "origin", "missing"),
+        (("world:\n", "world:\n  sensor: {fog: 1}\n"), "world.sensor.fog", "unknown key"),
+        (
+            ("world:\n", "world:\n  sensor: {detection_probability: 1.5}\n"),
+            "world.sensor.detection_probability",
+            "<= 1",
+        ),
+        (
+            ("world:\n", "world:\n  sensor: {fitness_noise_sd: -0.1}\n"),
+            "world.sensor.fitness_noise_sd",
+            ">= 0",
+        ),
+        (
+            ("world:\n", "world:\n  sensor: {false_alarm_rate_per_s: often}\n"),
+            "world.sensor.false_alarm_rate_per_s",
+            "number",
+        ),
     ],
 )
 def test_bad_values_give_one_line_naming_file_and_key(
@@ -114,6 +130,19 @@ def test_bad_values_give_one_line_naming_file_and_key(
     assert "\n" not in message
     assert message.startswith(f"{path}: {key}: ")
     assert problem in message
+
+
+def test_world_sensor_is_read_and_absent_means_exact(tmp_path: Path) -> None:
+    assert load_mission(write(tmp_path, VALID)).world.sensor is None
+    noisy = VALID.replace(
+        "world:\n",
+        "world:\n  sensor: {fitness_noise_sd: 0.05, detection_probability: 0.9,"
+        " false_alarm_rate_per_s: 0.002}\n",
+    )
+    sensor = load_mission(write(tmp_path, noisy)).world.sensor
+    assert sensor is not None
+    assert (sensor.fitness_noise_sd, sensor.detection_probability) == (0.05, 0.9)
+    assert sensor.false_alarm_rate_per_s == 0.002
 
 
 def test_missing_file_is_named(tmp_path: Path) -> None:
