@@ -51,6 +51,30 @@ class PinpointCriterion:
 
 
 @dataclass(frozen=True)
+class ConfirmationRule:
+    """When a detection counts as a target, and how a doubtful one is looked at again.
+
+    Parameters
+    ----------
+    positive_readings : int
+        Positive readings one robust fit must explain (inliers, inside the fitted
+        target's detection range) before the swarm converges on a detection. A true
+        target seen along a pass gives them within a second or two; a false alarm is one
+        reading the zeros around it contradict.
+    wait_s : float
+        Simulated seconds without a positive reading on an unconfirmed detection before
+        a searching vehicle is sent to look again.
+    max_looks : int
+        Looks flown at most; a detection is dropped after a look that brought no
+        positive reading on it, or after the last look.
+    """
+
+    positive_readings: int = 5
+    wait_s: float = 3.0
+    max_looks: int = 3
+
+
+@dataclass(frozen=True)
 class SearchConfig:
     """Everything the search core needs, in the mission's units.
 
@@ -84,6 +108,14 @@ class SearchConfig:
         that noise-free readings do not claim a zero error.
     pinpoint : PinpointCriterion
         When an estimate counts as pinpointed.
+    confirmation : ConfirmationRule
+        When a detection counts as a target.
+    outlier_fitness : float
+        A reading whose fitness the robust fit misses by more than this is an outlier
+        (a missed reading, a false alarm) and left out of the estimate: six standard
+        deviations of a 0.05 fitness noise. Much lower, and the readings that show a
+        target of another radius than assumed (a systematic misfit of 0.2 or so) are
+        dropped as outliers, and it is pinpointed off its centre.
     sweep_leg_m : float
         Least distance from the end of a vehicle's plan to the next sweep point (ground the
         pattern left unseen), metres: twice the Puma's turning radius at trim (42 m/s at
@@ -107,6 +139,8 @@ class SearchConfig:
     detection_fitness: float = 0.0
     fitness_noise_floor: float = 0.01
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
+    confirmation: ConfirmationRule = field(default_factory=ConfirmationRule)
+    outlier_fitness: float = 0.3
     sweep_leg_m: float = 1200.0
     role_handover_s: float = 10.0
 

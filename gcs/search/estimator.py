@@ -10,6 +10,12 @@ Zero readings take part unchanged: their residual is zero wherever ``c`` is fart
 the detection range (scan plus target radius) from ``p_i`` and grows if the estimate
 wanders closer, so they act as one-sided constraints that push the estimate away from
 where the sensor saw nothing (they break the mirror ambiguity of a single pass).
+
+A sensor that errs (a missed reading reads 0, a false alarm reads a fitness where there
+is nothing) leaves readings the model cannot explain, whose squared residuals would drag
+the estimate. :func:`robust_fit_centre` therefore fits with a soft-L1 loss first (an
+outlier's pull is bounded), drops the readings whose residual there exceeds an outlier
+threshold, and fits the rest by least squares (:func:`fit_centre`).
 """
 
 from __future__ import annotations
@@ -86,10 +92,7 @@ def fit_centre(
         return fitness(d, scan_radius_m, target_radius_m) - f
 
     def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        dn, de = c[0] - pn, c[1] - pe
-        d = np.maximum(np.hypot(dn, de), 1e-9)
-        slope = fitness_slope_per_m(d, scan_radius_m, target_radius_m)
-        return np.column_stack([slope * dn / d, slope * de / d])
+        return _jacobian(c, pn, pe, scan_radius_m, target_radius_m)
 
     best = min(
         (
@@ -111,6 +114,112 @@ def fit_centre(
         rms_residual=math.sqrt(float(np.mean(residual[informative] ** 2)))
         if informative.any()
         else 0.0,
+    )
+
+
+@dataclass(frozen=True)
+class RobustFit:
+    """A centre estimate with the readings it rejected as outliers.
+
+    Parameters
+    ----------
+    fit : CentreFit
+        Least-squares fit of the inliers, from the robust solution.
+    inlier : ndarray of bool
+        Per reading (in the order given): its residual at the robust solution is within
+        the outlier threshold.
+    explained_positive : int
+        Positive readings that are inliers and that the fit predicts positive (the
+        estimate is within the detection range of them): how many readings agree on
+        this one target.
+    """
+
+    fit: CentreFit
+    inlier: NDArray[np.bool_]
+    explained_positive: int
+
+
+def robust_fit_centre(
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    fitness_values: ArrayLike,
+    scan_radius_m: float,
+    target_radius_m: float,
+    starts: list[tuple[float, float]],
+    fitness_noise_floor: float,
+    outlier_fitness: float,
+) -> RobustFit:
+    """Estimate a target's centre from readings some of which may be wrong.
+
+    From each start a soft-L1 fit (scale `outlier_fitness`) keeps the lowest robust
+    cost; readings whose residual there exceeds `outlier_fitness` are
+    rejected, and the rest are fitted by :func:`fit_centre` from the robust solution.
+    For readings the model explains exactly both fits meet at the same centre, so an
+    exact sensor's estimate is what plain least squares gives.
+
+    Parameters
+    ----------
+    north_m, east_m, fitness_values : array_like
+        The readings: positions (metres) and fitness (0..1), equal lengths, at least 3.
+    scan_radius_m, target_radius_m : float
+        Radii of the scan and target circles, metres.
+    starts : list of (north_m, east_m)
+        Initial guesses (see :func:`fit_centre`).
+    fitness_noise_floor : float
+        Least residual standard deviation used for the error estimate.
+    outlier_fitness : float
+        Largest residual fitness of a reading kept; also the soft-L1 loss's scale, beyond
+        which a residual's pull stops growing.
+
+    Returns
+    -------
+    RobustFit
+        The inliers' fit; if fewer than 3 readings are inliers, the fit of them all.
+    """
+    pn = np.asarray(north_m, dtype=np.float64)
+    pe = np.asarray(east_m, dtype=np.float64)
+    f = np.asarray(fitness_values, dtype=np.float64)
+    if pn.size < 3 or not starts:
+        raise ValueError("a centre fit needs at least 3 readings and one start")
+
+    def residuals(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        return fitness(np.hypot(pn - c[0], pe - c[1]), scan_radius_m, target_radius_m) - f
+
+    def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        return _jacobian(c, pn, pe, scan_radius_m, target_radius_m)
+
+    best = min(
+        (
+            least_squares(
+                residuals,
+                np.asarray(s, dtype=np.float64),
+                jac=jacobian,
+                x_scale=100.0,
+                loss="soft_l1",
+                f_scale=outlier_fitness,
+            )
+            for s in starts
+        ),
+        key=lambda r: float(r.cost),
+    )
+    centre = (float(best.x[0]), float(best.x[1]))
+    inlier = np.abs(np.asarray(best.fun)) <= outlier_fitness
+    if np.count_nonzero(inlier) < 3:
+        inlier = np.ones(pn.size, dtype=bool)
+    fit = fit_centre(
+        pn[inlier],
+        pe[inlier],
+        f[inlier],
+        scan_radius_m,
+        target_radius_m,
+        [centre],
+        fitness_noise_floor,
+    )
+    in_range = np.hypot(pn - fit.north_m, pe - fit.east_m) < scan_radius_m + target_radius_m
+    return RobustFit(
+        fit=fit,
+        inlier=inlier,
+        explained_positive=int(np.count_nonzero(inlier & (f > 0.0) & in_range)),
     )
 
 
@@ -207,6 +316,15 @@ def fitness_slope_per_m(
     return np.asarray(-chord_m / (np.pi * rb * rb))
 
 
+def max_fitness_slope_per_m(scan_radius_m: float, target_radius_m: float) -> float:
+    """Largest change of ``geometry.circles.fitness`` per metre of distance, per metre.
+
+    The chord of the lens is at most the smaller diameter (:func:`fitness_slope_per_m`),
+    so two readings ``d`` metres apart differ by at most ``d`` times this.
+    """
+    return 2.0 * min(scan_radius_m, target_radius_m) / (math.pi * target_radius_m**2)
+
+
 def distance_for_fitness_m(
     fitness_value: float, scan_radius_m: float, target_radius_m: float
 ) -> float:
@@ -228,6 +346,20 @@ def distance_for_fitness_m(
         else:
             high_m = mid_m
     return 0.5 * (low_m + high_m)
+
+
+def _jacobian(
+    c: NDArray[np.float64],
+    pn: NDArray[np.float64],
+    pe: NDArray[np.float64],
+    scan_radius_m: float,
+    target_radius_m: float,
+) -> NDArray[np.float64]:
+    """Derivative of each reading's predicted fitness with respect to the centre."""
+    dn, de = c[0] - pn, c[1] - pe
+    d = np.maximum(np.hypot(dn, de), 1e-9)
+    slope = fitness_slope_per_m(d, scan_radius_m, target_radius_m)
+    return np.column_stack([slope * dn / d, slope * de / d])
 
 
 def _worst_sigma_m(jacobian: NDArray[np.float64], variance: float) -> float:

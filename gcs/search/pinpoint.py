@@ -8,6 +8,15 @@ The grid cannot place a target better than its spacing, so each target also carr
 least-squares estimate of its centre (:mod:`gcs.search.estimator`); once that estimate
 is finer than the grid, pinpointers fly straight passes across it instead, in turning
 directions, which brings in readings near fitness 1 from several sides.
+
+A track starts unconfirmed: the sensor may err, and a false alarm is one positive
+reading the readings around it contradict. It is confirmed once one robust fit explains
+``config.confirmation.positive_readings`` of its positive readings
+(:func:`~gcs.search.estimator.robust_fit_centre`); the swarm converges only then
+(:mod:`gcs.search.strategy`). A reading moves the best guess only if the vehicle's
+previous reading supports it (no jump in fitness larger than the distance between them
+allows, plus the outlier threshold), so a false alarm cannot become the best guess of a
+target in view.
 """
 
 from __future__ import annotations
@@ -26,9 +35,9 @@ from gcs.search.estimator import (
     RadiusCheck,
     check_radius,
     distance_for_fitness_m,
-    fit_centre,
     max_bearing_gap_rad,
     principal_mirror,
+    robust_fit_centre,
 )
 from gcs.search.records import BestGuessUpdate, EstimateUpdate, TargetEstimate
 
@@ -159,7 +168,9 @@ class TargetTrack:
 
     Positive readings attributed to the target and zero readings taken near it are kept
     until it is pinpointed; from then on its estimate is frozen (the reported value) and
-    new readings only count.
+    new readings only count. It is unconfirmed until a robust fit explains enough of its
+    positive readings (see the module docstring), and may be rejected by the strategy
+    (a false alarm), after which it claims no reading.
 
     Parameters
     ----------
@@ -173,6 +184,9 @@ class TargetTrack:
         The chromosome grid (for the best guess).
     config : SearchConfig
         Radii, detection threshold and the pinpoint criterion.
+    supported : bool
+        Whether that reading is supported (see the module docstring); if not, the first
+        supported positive reading replaces it as the best guess.
     """
 
     def __init__(
@@ -184,6 +198,7 @@ class TargetTrack:
         fitness: float,
         grid: ChromosomeGrid,
         config: SearchConfig,
+        supported: bool = True,
     ) -> None:
         self.target_id = target_id
         self.first_detected_s = now_s
@@ -191,6 +206,10 @@ class TargetTrack:
         self.best = BestGuess(grid.encode(north_m, east_m), fitness, north_m, east_m)
         self.fit: CentreFit | None = None
         self.n_positive = 1
+        self.confirmed = False
+        self.rejected = False
+        self.last_positive_s = now_s
+        self._best_supported = supported
         self._grid = grid
         self._config = config
         self._north_m = [north_m]
@@ -281,20 +300,35 @@ class TargetTrack:
         return (self._passes * _PASS_STEP_RAD) % math.pi
 
     def add_reading(
-        self, now_s: float, vehicle_id: int, north_m: float, east_m: float, fitness: float
+        self,
+        now_s: float,
+        vehicle_id: int,
+        north_m: float,
+        east_m: float,
+        fitness: float,
+        supported: bool = True,
     ) -> BestGuessUpdate | None:
-        """Attribute a reading to this target; report a move of the best guess, if any."""
+        """Attribute a reading to this target; report a move of the best guess, if any.
+
+        An unsupported reading (see the module docstring) counts and joins the fit, but
+        does not move the best guess.
+        """
         positive = fitness > self._config.detection_fitness
         if positive:
             self.n_positive += 1
+            self.last_positive_s = now_s
         if self.pinpointed_s is None:
             self._north_m.append(north_m)
             self._east_m.append(east_m)
             self._fitness.append(fitness)
             self._fresh = True
-        if not positive:
+        if not positive or not supported:
             return None
-        best = improve_best_guess(self.best, self._grid, north_m, east_m, fitness)
+        if self._best_supported:
+            best = improve_best_guess(self.best, self._grid, north_m, east_m, fitness)
+        else:
+            best = BestGuess(self._grid.encode(north_m, east_m), fitness, north_m, east_m)
+            self._best_supported = True
         moved = best.code != self.best.code
         if best is not self.best:
             self.best = best
@@ -343,7 +377,7 @@ class TargetTrack:
             )
         if self._ambiguity_m > 0.0 or self.fit is None:
             starts.append(principal_mirror(*centre, pn[positive], pe[positive]))
-        fit = fit_centre(
+        robust = robust_fit_centre(
             pn[near],
             pe[near],
             f[near],
@@ -351,22 +385,36 @@ class TargetTrack:
             self._config.target_radius_m,
             starts,
             self._config.fitness_noise_floor,
+            self._config.outlier_fitness,
         )
+        fit = robust.fit
         self._last_fit_s = now_s
         self._fresh = False
-        # A fit the readings do not pin down, or one beyond the reach of the best
-        # reading, is discarded: the previous estimate stands.
-        if (
-            not math.isfinite(fit.sigma_m)
-            or math.dist((fit.north_m, fit.east_m), (self.best.north_m, self.best.east_m))
-            > self.reach_m()
+        # A fit beyond the reach of the best reading is discarded: the previous estimate
+        # stands. One the readings do not pin down is discarded too, but it can still
+        # confirm the target: it explains the readings, only not yet where it is.
+        if math.dist((fit.north_m, fit.east_m), (self.best.north_m, self.best.east_m)) > (
+            self.reach_m()
         ):
             return None
+        if robust.explained_positive >= self._config.confirmation.positive_readings:
+            self.confirmed = True
+        if not math.isfinite(fit.sigma_m):
+            return None
         self.fit = fit
+        kept = near[robust.inlier]
+        # The radius check sees every reading: a target of another size misfits many
+        # readings by more than the outlier threshold, and those are its evidence.
         self._fit_readings = (pn[near], pe[near], f[near])
         self._radius_check = None
         self._history.append(self.centre())
-        pos_n, pos_e = pn[positive], pe[positive]
+        # Outliers say nothing of where the target is (the bearing gap and mirror too).
+        inlier_positive = np.zeros(f.size, dtype=bool)
+        inlier_positive[kept] = True
+        inlier_positive &= positive
+        if np.count_nonzero(inlier_positive) < 3:
+            inlier_positive = positive
+        pos_n, pos_e = pn[inlier_positive], pe[inlier_positive]
         self._bearing_gap_rad = max_bearing_gap_rad(fit.north_m, fit.east_m, pos_n, pos_e)
         self._ambiguity_m = (
             0.0
@@ -377,10 +425,33 @@ class TargetTrack:
             now_s, self.target_id, fit.north_m, fit.east_m, self.sigma_m(), self.n_positive
         )
 
+    def contradicted(self, max_step_f_per_m: float) -> bool:
+        """Whether the zero readings around every positive reading rule a target out.
+
+        Two readings ``d`` metres apart differ in exact fitness by at most
+        ``max_step_f_per_m * d``: a positive reading ``f`` with two zero readings within
+        ``(f - outlier_fitness) / max_step_f_per_m`` of it needs both zeros to be misses
+        (or itself a false alarm). A detection whose positive readings are all so
+        contradicted is a false alarm, with no second look needed.
+        """
+        f = np.asarray(self._fitness)
+        pn, pe = np.asarray(self._north_m), np.asarray(self._east_m)
+        positive = f > self._config.detection_fitness
+        zero_n, zero_e = pn[~positive], pe[~positive]
+        for n, e, value in zip(pn[positive], pe[positive], f[positive], strict=True):
+            reach_m = (value - self._config.outlier_fitness) / max_step_f_per_m
+            if np.count_nonzero(np.hypot(zero_n - n, zero_e - e) < reach_m) < 2:
+                return False
+        return True
+
     def meets_pinpoint_criterion(self) -> bool:
         """Whether the estimate is stable enough to count as pinpointed (see PinpointCriterion)."""
         criterion = self._config.pinpoint
-        if self.fit is None or self.n_positive < criterion.min_positive_readings:
+        if (
+            not self.confirmed
+            or self.fit is None
+            or self.n_positive < criterion.min_positive_readings
+        ):
             return False
         if self.fit.sigma_m > criterion.max_sigma_m:
             return False

@@ -89,6 +89,28 @@ class Detection(_Event):
 
 
 @dataclass(frozen=True)
+class DetectionConfirmed(_Event):
+    """A robust fit explains enough of a detection's readings: it is a target."""
+
+    kind: ClassVar[str] = "detection_confirmed"
+    now_s: float
+    target_id: int
+    n_readings: int
+
+
+@dataclass(frozen=True)
+class DetectionRejected(_Event):
+    """A detection no look confirmed: a false alarm, dropped (its readings kept as ground
+    searched)."""
+
+    kind: ClassVar[str] = "detection_rejected"
+    now_s: float
+    target_id: int
+    n_readings: int
+    looks: int
+
+
+@dataclass(frozen=True)
 class TargetQueued(_Event):
     """A target detected while the pinpointers are busy goes on the to-do list."""
 
@@ -168,6 +190,8 @@ class AreaExhausted(_Event):
 
 SearchEvent = (
     Detection
+    | DetectionConfirmed
+    | DetectionRejected
     | TargetQueued
     | BestGuessUpdate
     | EstimateUpdate

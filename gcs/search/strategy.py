@@ -12,12 +12,26 @@ from the readings alone; :meth:`SwarmSearch.next_waypoints` returns the current 
 topped up to the requested length and may be called at any time (it only generates
 what is missing). :meth:`SwarmSearch.replan_needed` names the vehicles whose queue was
 replaced (role change, stale pinpoint passes) and must be uploaded again.
+
+Confirmation. The sensor may err (miss a reading, read a false alarm), so a detection
+starts unconfirmed and the swarm converges only once it is confirmed: one robust fit
+explains ``config.confirmation.positive_readings`` of its positive readings
+(:mod:`gcs.search.pinpoint`). A true target seen along a pass is confirmed by the
+readings that follow within a second or two. One that is not, once no positive
+reading has come for ``confirmation.wait_s``, is rejected at once if the zero readings
+around its positive ones rule a target out (:meth:`TargetTrack.contradicted`: a false
+alarm of fitness 0.5 between two zeros 8 m away), else it gets a second look: the
+nearest searching vehicle (role ``confirm t<id>``) flies straight over its best reading
+and on for the detection range. A look that brings no positive reading on it, or the
+last look, rejects it: it claims no more readings, is no target, and its vehicle
+returns to the search; the readings taken there still count as searched ground.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -27,12 +41,15 @@ from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
+from gcs.search.estimator import max_fitness_slope_per_m
 from gcs.search.paper import TabooEvolutionarySearch
 from gcs.search.pattern import SearchPattern
 from gcs.search.pinpoint import TargetTrack, adaptive_mutation, crossing_pass
 from gcs.search.records import (
     AreaExhausted,
     Detection,
+    DetectionConfirmed,
+    DetectionRejected,
     EnteredArea,
     Pinpointed,
     RoleChange,
@@ -45,6 +62,8 @@ from gcs.search.roles import HandoverDelay, choose_team, team_size
 
 SEARCH = "search"
 MIGRATE = "migrate"
+#: Role of a vehicle taking a second look at an unconfirmed detection (``confirm t<id>``).
+CONFIRM = "confirm"
 LOST = "lost"
 # Why of a point sent to ground no reading has seen once the pattern has nothing left.
 SWEEP = "sweep"
@@ -56,6 +75,15 @@ DETOUR = "detour"
 _RECENT_READINGS = 2000
 # Angle between neighbouring vehicles' approaches to the area in migration, rad.
 _MIGRATION_FAN_RAD = math.radians(10.0)
+
+
+@dataclass
+class _Look:
+    """A second look at an unconfirmed detection, flown by one vehicle."""
+
+    track: TargetTrack
+    positives_at_start: int
+    issued: bool = False
 
 
 class SearchStrategy(Protocol):
@@ -164,6 +192,12 @@ class SwarmSearch:
         self._handover = HandoverDelay(config.role_handover_s)
         self._probe = ConflictProbe()
         self._probed_s = -math.inf
+        self._last_reading: dict[int, tuple[float, float, float]] = {}
+        self._looks: dict[int, _Look] = {}
+        self._looks_flown: dict[int, int] = {}
+        self._max_step_f_per_m = max_fitness_slope_per_m(
+            config.scan_radius_m, config.target_radius_m
+        )
 
     # --- inputs -------------------------------------------------------------------
 
@@ -183,13 +217,24 @@ class SwarmSearch:
             self._consume_head(vehicle_id, now_s)
         if self._config.area.contains(north_m, east_m):
             self._enter(vehicle_id, now_s)
+        previous = self._last_reading.get(vehicle_id)
+        self._last_reading[vehicle_id] = (north_m, east_m, fitness)
         if fitness > self._config.detection_fitness:
-            self._observe_positive(vehicle_id, now_s, north_m, east_m, fitness)
+            supported = previous is None or abs(fitness - previous[2]) <= (
+                self._max_step_f_per_m * math.hypot(north_m - previous[0], east_m - previous[1])
+                + self._config.outlier_fitness
+            )
+            self._observe_positive(vehicle_id, now_s, north_m, east_m, fitness, supported)
         else:
             for track in self._tracks:
-                if track.pinpointed_s is None and track.claims(north_m, east_m):
+                if (
+                    track.pinpointed_s is None
+                    and not track.rejected
+                    and track.claims(north_m, east_m)
+                ):
                     track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
                     self._refit(track, now_s)
+        self._schedule_looks(now_s)
         self._recent.append((north_m, east_m, fitness))
         self._probe.report(vehicle_id, now_s, north_m, east_m)
         if now_s - self._probed_s >= 1.0:
@@ -285,8 +330,8 @@ class SwarmSearch:
         return stale
 
     def targets(self) -> list[TargetEstimate]:
-        """Every target known, in order of detection."""
-        return [track.estimate() for track in self._tracks]
+        """Every target known, in order of detection (rejected false alarms left out)."""
+        return [track.estimate() for track in self._tracks if not track.rejected]
 
     def roles(self) -> dict[int, str]:
         """Each vehicle's role; a searcher not yet in the area shows as ``migrate``."""
@@ -315,7 +360,7 @@ class SwarmSearch:
         return (
             self._active is None
             and not self._todo
-            and all(track.pinpointed_s is not None for track in self._tracks)
+            and all(track.pinpointed_s is not None or track.rejected for track in self._tracks)
             and self._area_searched()
         )
 
@@ -327,20 +372,33 @@ class SwarmSearch:
     # --- detection and pinpointing --------------------------------------------------
 
     def _observe_positive(
-        self, vehicle_id: int, now_s: float, north_m: float, east_m: float, fitness: float
+        self,
+        vehicle_id: int,
+        now_s: float,
+        north_m: float,
+        east_m: float,
+        fitness: float,
+        supported: bool,
     ) -> None:
         # A positive reading belongs to the nearest target that claims it; one that no
-        # target claims is a new target.
-        near = [t for t in self._tracks if t.claims(north_m, east_m)]
+        # target claims is a new, unconfirmed target.
+        near = [t for t in self._tracks if not t.rejected and t.claims(north_m, east_m)]
         if near:
             track = min(near, key=lambda t: t.distance_m(north_m, east_m))
-            update = track.add_reading(now_s, vehicle_id, north_m, east_m, fitness)
+            update = track.add_reading(now_s, vehicle_id, north_m, east_m, fitness, supported)
             if update is not None:
                 self._events.append(update)
             self._refit(track, now_s)
             return
         track = TargetTrack(
-            len(self._tracks) + 1, now_s, north_m, east_m, fitness, self._grid, self._config
+            len(self._tracks) + 1,
+            now_s,
+            north_m,
+            east_m,
+            fitness,
+            self._grid,
+            self._config,
+            supported,
         )
         # The zero readings just before the detection (the detecting vehicle's approach
         # among them) say where the target is not.
@@ -349,17 +407,28 @@ class SwarmSearch:
                 track.add_reading(now_s, vehicle_id, n, e, f)
         self._tracks.append(track)
         self._events.append(Detection(now_s, track.target_id, vehicle_id, north_m, east_m, fitness))
+
+    def _confirm(self, track: TargetTrack, now_s: float) -> None:
+        """A detection just confirmed: the swarm converges on it, or it joins the to-do list."""
+        self._events.append(DetectionConfirmed(now_s, track.target_id, track.n_positive))
+        for v, look in list(self._looks.items()):
+            if look.track is track:
+                del self._looks[v]
+        reason = f"t{track.target_id} confirmed"
         if self._active is None:
             self._active = track
-            self._assign(now_s, f"t{track.target_id} detected")
         else:
             self._todo.append(track)
             self._events.append(
                 TargetQueued(now_s, track.target_id, tuple(t.target_id for t in self._todo))
             )
+        self._assign(now_s, reason)
 
     def _refit(self, track: TargetTrack, now_s: float) -> None:
+        was_confirmed = track.confirmed
         update = track.refit(now_s)
+        if track.confirmed and not was_confirmed:
+            self._confirm(track, now_s)
         if update is None:
             return
         self._events.append(update)
@@ -394,18 +463,94 @@ class SwarmSearch:
                 self._clear_plan(v)
                 self._replan.add(v)
 
+    # --- second looks -------------------------------------------------------------------
+
+    def _schedule_looks(self, now_s: float) -> None:
+        # An unconfirmed detection nothing has read positive on for the wait gets the
+        # nearest searching vehicle in the area (none free: it waits).
+        wait_s = self._config.confirmation.wait_s
+        for track in self._tracks:
+            if (
+                track.confirmed
+                or track.rejected
+                or now_s - track.last_positive_s < wait_s
+                or any(look.track is track for look in self._looks.values())
+            ):
+                continue
+            free = [
+                v
+                for v in sorted(self._alive)
+                if self._role[v] == SEARCH and v in self._entered and v in self._position
+            ]
+            if track.contradicted(self._max_step_f_per_m):
+                self._reject(track, now_s)
+                continue
+            if not free:
+                continue
+            where = (track.best.north_m, track.best.east_m)
+            v = min(free, key=lambda u: math.dist(self._position[u], where))
+            self._looks[v] = _Look(track, track.n_positive)
+            self._set_role(
+                v, f"{CONFIRM} t{track.target_id}", now_s, f"t{track.target_id} unconfirmed"
+            )
+
+    def _look_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
+        # Straight from where the vehicle is over the best reading, and on for the
+        # detection range: a pass the vehicle can fly whatever its heading, which reads
+        # the target wherever it can be.
+        look = self._looks[vehicle_id]
+        look.issued = True
+        best = look.track.best
+        here = self._position.get(vehicle_id, start)
+        heading_rad = math.atan2(best.east_m - here[1], best.north_m - here[0])
+        range_m = self._config.detection_range_m
+        why = f"{CONFIRM} t{look.track.target_id}"
+        acceptance_m = self._config.acceptance_radius_m
+        return [
+            Waypoint(best.north_m, best.east_m, acceptance_m, why),
+            Waypoint(
+                best.north_m + range_m * math.cos(heading_rad),
+                best.east_m + range_m * math.sin(heading_rad),
+                acceptance_m,
+                why,
+            ),
+        ]
+
+    def _end_look(self, vehicle_id: int, now_s: float) -> None:
+        """The look is flown: reject the detection if it brought nothing or was the last."""
+        look = self._looks.pop(vehicle_id)
+        track = look.track
+        flown = self._looks_flown.get(track.target_id, 0) + 1
+        self._looks_flown[track.target_id] = flown
+        if (
+            track.n_positive == look.positives_at_start
+            or flown >= self._config.confirmation.max_looks
+        ):
+            self._reject(track, now_s)
+        self._set_role(vehicle_id, SEARCH, now_s, f"t{track.target_id} look flown")
+
+    def _reject(self, track: TargetTrack, now_s: float) -> None:
+        track.rejected = True
+        flown = self._looks_flown.get(track.target_id, 0)
+        self._events.append(DetectionRejected(now_s, track.target_id, track.n_positive, flown))
+
     # --- roles ------------------------------------------------------------------------
 
     def _assign(self, now_s: float, reason: str) -> None:
         if self._active is None and self._todo:
             self._active = self._todo.popleft()
         alive = sorted(self._alive)
+        # A vehicle on a second look keeps it.
+        pool = [v for v in alive if v not in self._looks]
         if self._active is None:
             self._team = ()
         else:
-            size = team_size(len(alive), self._config.pinpointers, not self._area_searched())
-            self._team = choose_team(self._team, alive, self._position, self._active.centre(), size)
-        for v in alive:
+            size = min(
+                team_size(len(alive), self._config.pinpointers, not self._area_searched()),
+                len(pool),
+            )
+            self._team = choose_team(self._team, pool, self._position, self._active.centre(), size)
+        for v in pool:
             role = self._active.role if self._active is not None and v in self._team else SEARCH
             self._set_role(v, role, now_s, reason)
 
@@ -413,6 +558,9 @@ class SwarmSearch:
         old = self._role[vehicle_id]
         if old == role:
             return
+        if old.startswith(CONFIRM):
+            # Taken off its look (lost, say): the detection will get another vehicle.
+            self._looks.pop(vehicle_id, None)
         self._role[vehicle_id] = role
         self._clear_plan(vehicle_id)
         self._replan.add(vehicle_id)
@@ -503,6 +651,14 @@ class SwarmSearch:
     def _generate(self, vehicle_id: int, now_s: float) -> list[Waypoint]:
         acceptance_m = self._config.acceptance_radius_m
         start = self._plan_end(vehicle_id)
+        look = self._looks.get(vehicle_id)
+        if look is not None:
+            if not look.issued:
+                return self._look_points(vehicle_id, start)
+            if any(w.why.startswith(CONFIRM) for w in self._plans[vehicle_id]):
+                return []  # the look is still being flown: nothing to add after it
+            self._end_look(vehicle_id, now_s)
+            return self._generate(vehicle_id, now_s)
         if self._role[vehicle_id] != SEARCH:
             return self._pinpoint_points(vehicle_id, start)
         if vehicle_id not in self._entered and vehicle_id not in self._migration_issued:

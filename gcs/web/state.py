@@ -28,6 +28,8 @@ EVENTS_KEPT = 50
 FEED_KINDS = frozenset(
     {
         "Detection",
+        "DetectionConfirmed",
+        "DetectionRejected",
         "TargetQueued",
         "Pinpointed",
         "RoleChange",

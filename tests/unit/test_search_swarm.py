@@ -19,7 +19,7 @@ from gcs.run_log import event_record
 from gcs.search import SearchConfig, SearchStrategy, make_strategy
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
-from gcs.search.records import Detection, Pinpointed, RoleChange
+from gcs.search.records import Detection, DetectionConfirmed, Pinpointed, RoleChange
 from geometry.circles import fitness
 from protocol.mission_file import Area
 
@@ -95,6 +95,11 @@ def fleet(
     return PointMassFleet(
         make_strategy(config(strategy, vehicles), np.random.default_rng(1)), vehicles, targets, **kw
     )
+
+
+def confirmed(f: PointMassFleet) -> bool:
+    """A detection was confirmed: the swarm converges from then on."""
+    return any(isinstance(e, DetectionConfirmed) for e in f.events)
 
 
 def error_m(estimate, truth: tuple[float, float]) -> float:
@@ -175,7 +180,7 @@ def test_a_reported_waypoint_reached_consumes_it_and_those_before_it() -> None:
 
 def test_a_detection_sends_three_to_pinpoint_and_one_keeps_searching() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     roles = f.strategy.roles()
     assert sorted(roles.values()) == ["pinpoint t1"] * 3 + ["search"]
     detection = next(e for e in f.events if isinstance(e, Detection))
@@ -203,7 +208,7 @@ def test_paper_mission_pinpoints_the_target_within_10_m_and_completes() -> None:
 
 def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     passes = []
 
     def pass_planned() -> bool:
@@ -225,7 +230,7 @@ def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -
 def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() -> None:
     targets = [(800.0, 1000.0), (2600.0, 2900.0), (3400.0, 700.0)]
     # A noise seed under which a target turns up while the team is busy.
-    f = fleet(targets=targets, fitness_sigma=0.02, seed=3)
+    f = fleet(targets=targets, fitness_sigma=0.02, seed=7)
     f.run_until(f.strategy.done, 3600.0)
     estimates = f.strategy.targets()
     assert len(estimates) == 3
@@ -246,7 +251,7 @@ def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() ->
 
 def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     searcher = next(v for v, r in f.strategy.roles().items() if r == "search")
     f.lose(searcher)
     f.run_until(lambda: f.strategy.roles()[searcher] == "lost", f.now_s + HANDOVER_S)
@@ -260,7 +265,7 @@ def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
 
 def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
     f = fleet(vehicles=(1, 2, 3, 4, 5))
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
     searchers = [v for v, r in f.strategy.roles().items() if r == "search"]
     assert len(team) == 3 and len(searchers) == 2
@@ -289,7 +294,7 @@ def test_a_pinpointer_silent_for_a_heartbeat_gap_keeps_its_role() -> None:
     # A lossy link drops three heartbeats in a row now and then: the watchdog calls the
     # vehicle lost, but it flies on and must not be stripped of its role.
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
     seen = len(f.events)
     f.strategy.vehicle_lost(team[0], f.now_s)
