@@ -12,6 +12,7 @@ from gcs.search.estimator import (
     fit_centre,
     max_bearing_gap_rad,
     principal_mirror,
+    robust_fit_centre,
 )
 from geometry.circles import fitness
 
@@ -134,3 +135,32 @@ def test_a_fit_of_a_target_of_another_radius_is_told_apart_from_sensor_noise() -
         # The free fit finds both the size and the centre.
         assert abs(check.radius_m - 350.0) < 20.0
         assert math.dist((check.north_m, check.east_m), TARGET) < 15.0
+
+
+def test_the_robust_fit_rejects_a_false_alarm_and_a_missed_reading() -> None:
+    positions = np.vstack([pass_positions(20.0, 60.0), pass_positions(120.0, -90.0)])
+    n, e, f = readings(positions, np.random.default_rng(0), 0.0, 0.0)
+    exact = f.copy()
+    # A false alarm where the sensor sees nothing, and a miss where it reads 0.8.
+    false_alarm = int(np.flatnonzero(exact == 0.0)[5])
+    miss = int(np.argmin(np.abs(exact - 0.8)))
+    f[false_alarm], f[miss] = 0.95, 0.0
+    start = (float(TARGET[0]) + 40.0, float(TARGET[1]) - 30.0)
+    robust = robust_fit_centre(n, e, f, RADIUS_M, RADIUS_M, [start], 0.01, 0.3)
+    assert math.dist((robust.fit.north_m, robust.fit.east_m), TARGET) < 0.01
+    assert not robust.inlier[false_alarm] and not robust.inlier[miss]
+    assert np.count_nonzero(~robust.inlier) == 2
+    assert robust.explained_positive == np.count_nonzero(exact > 0.0) - 1
+    # Plain least squares is dragged off the centre by the two.
+    plain = fit(n, e, f, start)
+    assert math.dist((plain.north_m, plain.east_m), TARGET) > 1.0
+
+
+def test_robust_and_plain_fits_agree_on_readings_the_model_explains() -> None:
+    positions = np.vstack([pass_positions(20.0, 60.0), pass_positions(120.0, -90.0)])
+    n, e, f = readings(positions, np.random.default_rng(0), 0.0, 0.0)
+    start = (float(TARGET[0]) + 40.0, float(TARGET[1]) - 30.0)
+    robust = robust_fit_centre(n, e, f, RADIUS_M, RADIUS_M, [start], 0.01, 0.3)
+    plain = fit(n, e, f, start)
+    assert robust.inlier.all()
+    assert math.dist((robust.fit.north_m, robust.fit.east_m), (plain.north_m, plain.east_m)) < 1e-3

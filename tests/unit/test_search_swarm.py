@@ -65,6 +65,10 @@ class PointMassFleet:
             f = float(np.clip(f + self.rng.normal(0.0, self.fitness_sigma), 1e-3, 1.0))
         return f
 
+    def reading(self, vehicle_id: int, p: np.ndarray) -> float:
+        """What vehicle `vehicle_id`'s sensor reports at `p` (the fitness law here)."""
+        return self.fitness_at(p)
+
     def lose(self, vehicle_id: int) -> None:
         del self.position[vehicle_id]
         self.strategy.vehicle_lost(vehicle_id, self.now_s)
@@ -78,7 +82,7 @@ class PointMassFleet:
                 if n > 0.0:
                     p += d / n * min(SPEED_MPS * DT_S, n)
             self.strategy.observe_reading(
-                v, self.now_s, float(p[0]), float(p[1]), self.fitness_at(p)
+                v, self.now_s, float(p[0]), float(p[1]), self.reading(v, p)
             )
         self.events.extend(self.strategy.take_events())
         self.now_s += DT_S
@@ -444,3 +448,77 @@ def test_a_target_of_another_radius_than_assumed_is_never_pinpointed_off_its_cen
     for event in f.events:
         if isinstance(event, Pinpointed):
             assert math.dist((event.north_m, event.east_m), PAPER_TARGET) < 15.0
+
+
+# --- a sensor that errs --------------------------------------------------------------
+
+
+class ErringFleet(PointMassFleet):
+    """Point masses whose sensor errs where told to, else reads the exact fitness.
+
+    Parameters
+    ----------
+    false_alarms : sequence of (vehicle_id, time_s, fitness)
+        Readings that report `fitness` whatever is below.
+    misses : sequence of (vehicle_id, from_s, to_s)
+        Every reading of that vehicle in ``[from_s, to_s)`` reads 0.
+    """
+
+    def __init__(self, *args, false_alarms=(), misses=(), **kw) -> None:
+        super().__init__(*args, **kw)
+        self.false_alarms = {(v, round(t / DT_S)): value for v, t, value in false_alarms}
+        self.misses = misses
+
+    def reading(self, vehicle_id: int, p: np.ndarray) -> float:
+        step = round(self.now_s / DT_S)
+        if (vehicle_id, step) in self.false_alarms:
+            return self.false_alarms[(vehicle_id, step)]
+        if any(v == vehicle_id and t0 <= self.now_s < t1 for v, t0, t1 in self.misses):
+            return 0.0
+        return super().reading(vehicle_id, p)
+
+
+def erring_fleet(targets=(), **kw) -> ErringFleet:
+    vehicles = (1, 2, 3, 4)
+    return ErringFleet(
+        make_strategy(config("paper", vehicles), np.random.default_rng(1)), vehicles, targets, **kw
+    )
+
+
+def test_a_false_alarm_is_not_declared_a_target_and_its_vehicles_search_again() -> None:
+    # Vehicle 1's false alarm reads 0.6 between zeros: ruled out at once. Vehicle 2's
+    # reads 0.1, as a target's edge could: a searcher looks again, sees nothing.
+    f = erring_fleet(false_alarms=[(1, 60.0, 0.6), (2, 90.0, 0.1)])
+    f.run_until(lambda: f.now_s > 400.0, 400.0)
+    kinds = [e.kind for e in f.events]
+    assert kinds.count("detection") == 2
+    assert kinds.count("detection_rejected") == 2
+    assert "detection_confirmed" not in kinds and "pinpointed" not in kinds
+    assert f.strategy.targets() == []
+    looks = [e for e in f.events if isinstance(e, RoleChange) and e.new_role.startswith("confirm")]
+    assert [e.new_role for e in looks] == ["confirm t2"]
+    assert not any(isinstance(e, RoleChange) and "pinpoint" in e.new_role for e in f.events)
+    # The looker is back searching, and so is everyone.
+    assert set(f.strategy.roles().values()) == {"search"}
+    assert f.strategy.mode() == "search"
+
+
+def test_missed_readings_do_not_lose_the_target() -> None:
+    # The detecting pass reads one positive, then misses everything for 30 s: the
+    # detection stays unconfirmed, gets a second look, and the target is pinpointed.
+    probe = fleet()
+    probe.run_until(lambda: bool(probe.strategy.targets()), 600.0)
+    detection = next(e for e in probe.events if isinstance(e, Detection))
+    f = erring_fleet(
+        targets=(PAPER_TARGET,),
+        misses=[(detection.vehicle_id, detection.now_s + 0.1, detection.now_s + 30.0)],
+    )
+    f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 1800.0)
+    kinds = [e.kind for e in f.events]
+    assert "detection_rejected" not in kinds
+    assert any(isinstance(e, RoleChange) and e.new_role == "confirm t1" for e in f.events)
+    (estimate,) = f.strategy.targets()
+    assert estimate.pinpointed_s is not None
+    # The outage's zeros the fit keeps (predicted under the outlier threshold) pull it:
+    # measured 17.9 m off, where the exact sensor's run is under 1 m.
+    assert error_m(estimate, PAPER_TARGET) < 25.0
