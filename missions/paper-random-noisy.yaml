@@ -1,7 +1,10 @@
 # missions/paper-random.yaml with a primary sensor that errs: fitness noise of
 # 0.05 (standard deviation), one positive reading in ten missed, and a false
 # alarm every 500 s per vehicle. What the README's realistic-sensing campaign is
-# measured on (gcs campaign, 600 s per run).
+# measured on. 1800 s per run, not 600: at 600 s one run in twenty (seed 4, the
+# target on the far edge) has not yet found its target, with an exact sensor as
+# with this one; the whole area is searched by about 1250 s (seed 4: target
+# pinpointed at 822 s, area complete at 1237 s), so by 1800 s every target is.
 name: paper-random-noisy
 origin: {lat: 55.8721, lon: -4.2882}
 altitude_m: 1228.65
@@ -16,7 +19,7 @@ search:
   taboo_radius_m: 200
   acceptance_radius_m: 200
   pinpointers: 3
-  time_limit_s: 600
+  time_limit_s: 1800
   seed: 1
 world:
   random_targets: {count: 1, radius_m: 250}
