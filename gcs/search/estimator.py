@@ -390,6 +390,30 @@ def max_bearing_gap_rad(
     return float(gaps.max())
 
 
+def abeam_points(
+    point_north_m: float,
+    point_east_m: float,
+    distance_m: float,
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+) -> list[tuple[float, float]]:
+    """The two points `distance_m` either side of a point, across the principal line of a set.
+
+    Along a straight pass the best reading is the closest approach, so the target's
+    centre lies abeam of it at the distance its fitness gives: the two candidates to
+    start a fit from (a start on the pass itself sits on the ridge between them).
+    """
+    pts = np.column_stack(
+        [np.asarray(north_m, dtype=np.float64), np.asarray(east_m, dtype=np.float64)]
+    )
+    direction = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)[2][0]
+    normal = np.array([-direction[1], direction[0]]) * distance_m
+    return [
+        (point_north_m + float(normal[0]), point_east_m + float(normal[1])),
+        (point_north_m - float(normal[0]), point_east_m - float(normal[1])),
+    ]
+
+
 def principal_mirror(
     point_north_m: float, point_east_m: float, north_m: ArrayLike, east_m: ArrayLike
 ) -> tuple[float, float]:

@@ -33,6 +33,7 @@ from gcs.search.config import SearchConfig
 from gcs.search.estimator import (
     CentreFit,
     RadiusCheck,
+    abeam_points,
     check_radius,
     distance_for_fitness_m,
     max_bearing_gap_rad,
@@ -377,6 +378,15 @@ class TargetTrack:
             )
         if self._ambiguity_m > 0.0 or self.fit is None:
             starts.append(principal_mirror(*centre, pn[positive], pe[positive]))
+        if self.fit is None:
+            distance_m = distance_for_fitness_m(
+                self.best.fitness, self._config.scan_radius_m, self._config.target_radius_m
+            )
+            starts.extend(
+                abeam_points(
+                    self.best.north_m, self.best.east_m, distance_m, pn[positive], pe[positive]
+                )
+            )
         robust = robust_fit_centre(
             pn[near],
             pe[near],
