@@ -38,7 +38,9 @@ class PinpointCriterion:
         Largest allowed F statistic of the assumed target radius against a fit with the
         radius free (:func:`gcs.search.estimator.check_radius`): about 1 when the model
         explains the readings, hundreds for a target of another size. A fit beyond it is
-        pinpointed only if the free fit's centre lies within `max_sigma_m` of its own.
+        pinpointed only if the free fit's centre lies within half `max_sigma_m` of its
+        own (the robust fit, which drops the worst misfits, lies up to about 15 m from
+        the free one for a 350 m target read as 250 m).
     """
 
     min_positive_readings: int = 10

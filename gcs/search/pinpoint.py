@@ -501,7 +501,8 @@ class TargetTrack:
         criterion = self._config.pinpoint
         return (
             check.misfit_f <= criterion.max_radius_misfit_f
-            or math.dist((check.north_m, check.east_m), self.centre()) <= criterion.max_sigma_m
+            or math.dist((check.north_m, check.east_m), self.centre())
+            <= 0.5 * criterion.max_sigma_m
         )
 
     def estimate(self) -> TargetEstimate:
