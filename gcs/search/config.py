@@ -44,7 +44,9 @@ class PinpointCriterion:
         Largest allowed F statistic of the assumed target radius against a fit with the
         radius free (:func:`gcs.search.estimator.check_radius`): about 1 when the model
         explains the readings, hundreds for a target of another size. A fit beyond it is
-        pinpointed only if the free fit's centre lies within `max_sigma_m` of its own.
+        pinpointed only if the free fit's centre lies within half `max_sigma_m` of its
+        own (the robust fit, which drops the worst misfits, lies up to about 15 m from
+        the free one for a 350 m target read as 250 m).
     """
 
     min_positive_readings: int = 10
@@ -54,6 +56,30 @@ class PinpointCriterion:
     stable_m: float = 15.0
     estimate_interval_s: float = 1.0
     max_radius_misfit_f: float = 25.0
+
+
+@dataclass(frozen=True)
+class ConfirmationRule:
+    """When a detection counts as a target, and how a doubtful one is looked at again.
+
+    Parameters
+    ----------
+    positive_readings : int
+        Positive readings one robust fit must explain (inliers, inside the fitted
+        target's detection range) before the swarm converges on a detection. A true
+        target seen along a pass gives them within a second or two; a false alarm is one
+        reading the zeros around it contradict.
+    wait_s : float
+        Simulated seconds without a positive reading on an unconfirmed detection before
+        a searching vehicle is sent to look again.
+    max_looks : int
+        Looks flown at most; a detection is dropped after a look that brought no
+        positive reading on it, or after the last look.
+    """
+
+    positive_readings: int = 5
+    wait_s: float = 3.0
+    max_looks: int = 3
 
 
 @dataclass(frozen=True)
@@ -91,6 +117,14 @@ class SearchConfig:
         that noise-free readings do not claim a zero error.
     pinpoint : PinpointCriterion
         When an estimate counts as pinpointed.
+    confirmation : ConfirmationRule
+        When a detection counts as a target.
+    outlier_fitness : float
+        A reading whose fitness the robust fit misses by more than this is an outlier
+        (a missed reading, a false alarm) and left out of the estimate: six standard
+        deviations of a 0.05 fitness noise. Much lower, and the readings that show a
+        target of another radius than assumed (a systematic misfit of 0.2 or so) are
+        dropped as outliers, and it is pinpointed off its centre.
     sweep_leg_m : float
         Least distance from the end of a vehicle's plan to the next sweep point (ground the
         pattern left unseen), metres: twice the Puma's turning radius at trim (42 m/s at
@@ -120,6 +154,8 @@ class SearchConfig:
     detection_fitness: float = 0.0
     fitness_noise_floor: float = 0.01
     pinpoint: PinpointCriterion = field(default_factory=PinpointCriterion)
+    confirmation: ConfirmationRule = field(default_factory=ConfirmationRule)
+    outlier_fitness: float = 0.3
     sweep_leg_m: float = 1200.0
     role_handover_s: float = 10.0
     speed_mps: float = TRIM_SPEED_MPS

@@ -21,7 +21,7 @@ from gcs.search import SearchConfig, SearchStrategy, make_strategy
 from gcs.search.baselines import LawnmowerSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
-from gcs.search.records import Detection, Pinpointed, RoleChange
+from gcs.search.records import Detection, DetectionConfirmed, Pinpointed, RoleChange
 from geometry.circles import fitness
 from protocol.mission_file import Area
 
@@ -69,6 +69,10 @@ class PointMassFleet:
             f = float(np.clip(f + self.rng.normal(0.0, self.fitness_sigma), 1e-3, 1.0))
         return f
 
+    def reading(self, vehicle_id: int, p: np.ndarray) -> float:
+        """What vehicle `vehicle_id`'s sensor reports at `p` (the fitness law here)."""
+        return self.fitness_at(p)
+
     def lose(self, vehicle_id: int) -> None:
         del self.position[vehicle_id]
         self.strategy.vehicle_lost(vehicle_id, self.now_s)
@@ -82,7 +86,7 @@ class PointMassFleet:
                 if n > 0.0:
                     p += d / n * min(SPEED_MPS * DT_S, n)
             self.strategy.observe_reading(
-                v, self.now_s, float(p[0]), float(p[1]), self.fitness_at(p)
+                v, self.now_s, float(p[0]), float(p[1]), self.reading(v, p)
             )
         self.events.extend(self.strategy.take_events())
         self.now_s += DT_S
@@ -99,6 +103,11 @@ def fleet(
     return PointMassFleet(
         make_strategy(config(strategy, vehicles), np.random.default_rng(1)), vehicles, targets, **kw
     )
+
+
+def confirmed(f: PointMassFleet) -> bool:
+    """A detection was confirmed: the swarm converges from then on."""
+    return any(isinstance(e, DetectionConfirmed) for e in f.events)
 
 
 def error_m(estimate, truth: tuple[float, float]) -> float:
@@ -179,7 +188,7 @@ def test_a_reported_waypoint_reached_consumes_it_and_those_before_it() -> None:
 
 def test_a_detection_sends_three_to_pinpoint_and_one_keeps_searching() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     roles = f.strategy.roles()
     assert sorted(roles.values()) == ["pinpoint t1"] * 3 + ["search"]
     detection = next(e for e in f.events if isinstance(e, Detection))
@@ -207,7 +216,7 @@ def test_paper_mission_pinpoints_the_target_within_10_m_and_completes() -> None:
 
 def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     passes = []
 
     def pass_planned() -> bool:
@@ -227,8 +236,9 @@ def test_pinpointing_flies_passes_across_the_estimate_once_it_beats_the_grid() -
 
 
 def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() -> None:
-    targets = [(800.0, 1000.0), (2600.0, 2900.0), (3400.0, 700.0)]
-    # A noise seed under which a target turns up while the team is busy.
+    # The second target 800 m from the first: the first's pinpoint passes see it while
+    # the team is busy (seeds 0 to 3 all queue it).
+    targets = [(800.0, 1000.0), (1600.0, 1100.0), (3400.0, 700.0)]
     f = fleet(targets=targets, fitness_sigma=0.02, seed=3)
     f.run_until(f.strategy.done, 3600.0)
     estimates = f.strategy.targets()
@@ -250,7 +260,7 @@ def test_targets_found_meanwhile_are_pinpointed_in_turn_from_the_to_do_list() ->
 
 def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     searcher = next(v for v, r in f.strategy.roles().items() if r == "search")
     f.lose(searcher)
     f.run_until(lambda: f.strategy.roles()[searcher] == "lost", f.now_s + HANDOVER_S)
@@ -264,7 +274,7 @@ def test_a_lost_searcher_is_replaced_by_a_pinpointer() -> None:
 
 def test_a_lost_pinpointer_is_replaced_by_the_nearest_searcher() -> None:
     f = fleet(vehicles=(1, 2, 3, 4, 5))
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
     searchers = [v for v, r in f.strategy.roles().items() if r == "search"]
     assert len(team) == 3 and len(searchers) == 2
@@ -293,7 +303,7 @@ def test_a_pinpointer_silent_for_a_heartbeat_gap_keeps_its_role() -> None:
     # A lossy link drops three heartbeats in a row now and then: the watchdog calls the
     # vehicle lost, but it flies on and must not be stripped of its role.
     f = fleet()
-    f.run_until(lambda: bool(f.strategy.targets()), 600.0)
+    f.run_until(lambda: confirmed(f), 600.0)
     team = [v for v, r in f.strategy.roles().items() if r == "pinpoint t1"]
     seen = len(f.events)
     f.strategy.vehicle_lost(team[0], f.now_s)
@@ -503,3 +513,78 @@ def test_a_target_of_another_radius_than_assumed_is_never_pinpointed_off_its_cen
     for event in f.events:
         if isinstance(event, Pinpointed):
             assert math.dist((event.north_m, event.east_m), PAPER_TARGET) < 15.0
+
+
+# --- a sensor that errs --------------------------------------------------------------
+
+
+class ErringFleet(PointMassFleet):
+    """Point masses whose sensor errs where told to, else reads the exact fitness.
+
+    Parameters
+    ----------
+    false_alarms : sequence of (vehicle_id, time_s, fitness)
+        Readings that report `fitness` whatever is below.
+    misses : sequence of (vehicle_id, from_s, to_s)
+        Every reading of that vehicle in ``[from_s, to_s)`` reads 0.
+    """
+
+    def __init__(self, *args, false_alarms=(), misses=(), **kw) -> None:
+        super().__init__(*args, **kw)
+        self.false_alarms = {(v, round(t / DT_S)): value for v, t, value in false_alarms}
+        self.misses = misses
+
+    def reading(self, vehicle_id: int, p: np.ndarray) -> float:
+        step = round(self.now_s / DT_S)
+        if (vehicle_id, step) in self.false_alarms:
+            return self.false_alarms[(vehicle_id, step)]
+        if any(v == vehicle_id and t0 <= self.now_s < t1 for v, t0, t1 in self.misses):
+            return 0.0
+        return super().reading(vehicle_id, p)
+
+
+def erring_fleet(targets=(), **kw) -> ErringFleet:
+    vehicles = (1, 2, 3, 4)
+    return ErringFleet(
+        make_strategy(config("paper", vehicles), np.random.default_rng(1)), vehicles, targets, **kw
+    )
+
+
+def test_a_false_alarm_is_not_declared_a_target_and_its_vehicles_search_again() -> None:
+    # Vehicle 1's false alarm reads 0.6 between zeros: ruled out at once. Vehicle 2's
+    # reads 0.1, as a target's edge could: a searcher looks again, sees nothing.
+    f = erring_fleet(false_alarms=[(1, 60.0, 0.6), (2, 90.0, 0.1)])
+    f.run_until(lambda: f.now_s > 400.0, 400.0)
+    kinds = [e.kind for e in f.events]
+    assert kinds.count("detection") == 2
+    assert kinds.count("detection_rejected") == 2
+    assert "detection_confirmed" not in kinds and "pinpointed" not in kinds
+    assert f.strategy.targets() == []
+    looks = [e for e in f.events if isinstance(e, RoleChange) and e.new_role.startswith("confirm")]
+    assert [e.new_role for e in looks] == ["confirm t2"]
+    assert not any(isinstance(e, RoleChange) and "pinpoint" in e.new_role for e in f.events)
+    # The looker is back searching, and so is everyone.
+    assert set(f.strategy.roles().values()) == {"search"}
+    assert f.strategy.mode() == "search"
+
+
+def test_missed_readings_do_not_lose_the_target() -> None:
+    # The detecting pass reads one positive, then misses everything for 5 s: the
+    # detection stays unconfirmed, gets a second look, and the target is pinpointed.
+    probe = fleet()
+    probe.run_until(lambda: bool(probe.strategy.targets()), 600.0)
+    detection = next(e for e in probe.events if isinstance(e, Detection))
+    f = erring_fleet(
+        targets=(PAPER_TARGET,),
+        misses=[(detection.vehicle_id, detection.now_s + 0.1, detection.now_s + 5.0)],
+    )
+    f.run_until(lambda: any(t.pinpointed_s for t in f.strategy.targets()), 1800.0)
+    kinds = [e.kind for e in f.events]
+    assert "detection_rejected" not in kinds
+    assert any(isinstance(e, RoleChange) and e.new_role == "confirm t1" for e in f.events)
+    (estimate,) = f.strategy.targets()
+    assert estimate.pinpointed_s is not None
+    # Found, not lost; but the outage's zeros the fit keeps (predicted under the outlier
+    # threshold, 0.3) pull it: measured 33 m off, where the exact sensor's run is under
+    # 1 m (see the README, "Robust fit").
+    assert error_m(estimate, PAPER_TARGET) < 50.0
