@@ -25,6 +25,13 @@ span of the readings' ``time_boot_ms`` over the wall span: below 1.0 the fleet c
 not keep real time (it slows its clock rather than send late), and the end-to-end
 lag grows by that however fast the station is.
 
+Warm-up: the window starts ``--warmup-s`` (15 s) after the fleet prints its endpoints.
+At 200 vehicles its clock sends the first readings at once and then stands still for
+about 8 s, at the start-up of two hundred vehicles and their first plans (the fleet
+slows its clock rather than send late); measured from those first readings every later one "lags" by
+the stall, though each is handled about 0.1 s after its schedule from then on. The
+start-up is the fleet's, not a backlog; ``--warmup-s 0`` shows it.
+
 Backlog: the slope of a straight line fitted to lag against wall time over the run
 (a station falling behind makes it positive; ms per minute). Station CPU: this
 process's CPU time over the wall time (user + system; 1.0 = a whole core); the
@@ -100,7 +107,9 @@ def cpu_of(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str, float]:
+async def serve_against_fleet(
+    n: int, seconds: float, folder: Path, warmup_s: float
+) -> dict[str, float]:
     text = MISSION.read_text().replace("  size: 4\n", f"  size: {n}\n")
     mission = write_mission(folder, text, f"load-{n}.yaml")
     plan = load_plan(mission)
@@ -123,6 +132,7 @@ async def serve_against_fleet(n: int, seconds: float, folder: Path) -> dict[str,
         FleetProcess.start, mission, n=n, speedup=1.0, outs=[f"{host}:{port}"], timeout_s=120
     )
     with fleet:
+        await asyncio.sleep(warmup_s)
         cpu0, wall0, fleet_cpu0 = time.process_time(), time.time(), cpu_of(fleet.proc.pid)
         await asyncio.sleep(seconds)
         cpu1, wall1, fleet_cpu1 = time.process_time(), time.time(), cpu_of(fleet.proc.pid)
@@ -211,6 +221,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=200)
     parser.add_argument("--seconds", type=float, default=120.0)
+    parser.add_argument(
+        "--warmup-s", type=float, default=15.0, help="seconds before the measured window"
+    )
     parser.add_argument("--baseline-n", type=int, default=50, help="0: no baseline run")
     parser.add_argument("--profile", metavar="FILE", help="cProfile of the station (last run)")
     parser.add_argument("--keep", metavar="DIR", help="keep the run folders here")
@@ -236,7 +249,7 @@ def main() -> int:
     for n in sizes:
         profile = cProfile.Profile() if args.profile and n == args.n else None
         with profile or contextlib.nullcontext():
-            last = asyncio.run(serve_against_fleet(n, args.seconds, folder))
+            last = asyncio.run(serve_against_fleet(n, args.seconds, folder, args.warmup_s))
         if profile is not None:
             profile.dump_stats(args.profile)
         r = replay(folder / f"run-{n}")

@@ -59,6 +59,8 @@ log = logging.getLogger(__name__)
 DEFAULT_MAX_SLEEP_S = 0.05
 #: An ``EndpointGroup`` catches up on deadlines at most this many wall seconds old.
 DEFAULT_MAX_CATCH_UP_WALL_S = 0.25
+#: Receive buffer asked of the kernel per socket, bytes (Linux grants up to rmem_max).
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
 
 
 def free_port_block(count: int, host: str = "127.0.0.1") -> int:
@@ -189,6 +191,10 @@ class UdpEndpoint:
         sock = socket.socket(family, type_, proto)
         try:
             sock.setblocking(False)
+            # A fleet sends each step's telemetry as one burst (200 vehicles: about 2000
+            # datagrams at once); the default receive buffer (208 KiB) overflowed and the
+            # kernel dropped 5 % of the readings. The kernel caps the request at rmem_max.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
             sock.bind(sockaddr)
             transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(self), sock=sock)
         except BaseException:
