@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -52,6 +53,41 @@ class CentreFit:
     east_m: float
     sigma_m: float
     rms_residual: float
+
+
+def _best_fit(
+    pn: NDArray[np.float64],
+    pe: NDArray[np.float64],
+    f: NDArray[np.float64],
+    scan_radius_m: float,
+    target_radius_m: float,
+    starts: list[tuple[float, float]],
+    loss: str = "linear",
+    f_scale: float = 1.0,
+) -> Any:
+    """The lowest-cost ``least_squares`` result of the readings' fit over all `starts`."""
+
+    def residuals(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = np.hypot(pn - c[0], pe - c[1])
+        return fitness(d, scan_radius_m, target_radius_m) - f
+
+    def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        return _jacobian(c, pn, pe, scan_radius_m, target_radius_m)
+
+    return min(
+        (
+            least_squares(
+                residuals,
+                np.asarray(s, dtype=np.float64),
+                jac=jacobian,
+                x_scale=100.0,
+                loss=loss,
+                f_scale=f_scale,
+            )
+            for s in starts
+        ),
+        key=lambda r: float(r.cost),
+    )
 
 
 def fit_centre(
@@ -87,20 +123,7 @@ def fit_centre(
     if pn.size < 3 or not starts:
         raise ValueError("a centre fit needs at least 3 readings and one start")
 
-    def residuals(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        d = np.hypot(pn - c[0], pe - c[1])
-        return fitness(d, scan_radius_m, target_radius_m) - f
-
-    def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        return _jacobian(c, pn, pe, scan_radius_m, target_radius_m)
-
-    best = min(
-        (
-            least_squares(residuals, np.asarray(s, dtype=np.float64), jac=jacobian, x_scale=100.0)
-            for s in starts
-        ),
-        key=lambda r: float(r.cost),
-    )
+    best = _best_fit(pn, pe, f, scan_radius_m, target_radius_m, starts)
     residual = np.asarray(best.fun)
     # Zero readings out of range fit exactly whatever the centre: counting them would
     # dilute the residual variance, so it comes from the informative readings only.
@@ -182,25 +205,8 @@ def robust_fit_centre(
     if pn.size < 3 or not starts:
         raise ValueError("a centre fit needs at least 3 readings and one start")
 
-    def residuals(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        return fitness(np.hypot(pn - c[0], pe - c[1]), scan_radius_m, target_radius_m) - f
-
-    def jacobian(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        return _jacobian(c, pn, pe, scan_radius_m, target_radius_m)
-
-    best = min(
-        (
-            least_squares(
-                residuals,
-                np.asarray(s, dtype=np.float64),
-                jac=jacobian,
-                x_scale=100.0,
-                loss="soft_l1",
-                f_scale=outlier_fitness,
-            )
-            for s in starts
-        ),
-        key=lambda r: float(r.cost),
+    best = _best_fit(
+        pn, pe, f, scan_radius_m, target_radius_m, starts, loss="soft_l1", f_scale=outlier_fitness
     )
     centre = (float(best.x[0]), float(best.x[1]))
     inlier = np.abs(np.asarray(best.fun)) <= outlier_fitness
