@@ -1,9 +1,10 @@
-"""`adaptive`: an evolutionary search whose fitness is new ground per second of flyable path.
+"""`adaptive`: an evolutionary search whose fitness is the detection time its path saves.
 
-Where a searching vehicle goes next is chosen by a small evolutionary algorithm, one
+Where a searching vehicle goes is chosen by a small evolutionary algorithm, one
 population per vehicle. A chromosome is :data:`HORIZON` waypoints (real-coded: north and
-east in metres). Its fitness is the ground it newly searches per second of flight along
-the path the vehicle really flies through those waypoints, from where its plan ends:
+east in metres), the vehicle's plan from where its issued legs end. Its fitness is how
+much sooner the ground it searches is searched, along the path the vehicle really flies
+through those waypoints:
 
 - **The path** is what the vehicle's line-of-sight guidance flies with its turn-rate
   limit: from the pose (position and heading) it turns toward the side the waypoint lies
@@ -20,28 +21,36 @@ the path the vehicle really flies through those waypoints, from where its plan e
   of the coverage raster (:mod:`gcs.search.coverage`, 50 m for the paper's sensor): a
   cell is cleared once its centre lies within the detection range ``scan radius +
   target radius`` (500 m) of a reading, because a target centred there would have given
-  that reading a positive fitness. It is the coverage raster's rule (a cell's centre
-  inside a disk round a reading) with the disk a target's centre must be in to be seen;
-  the swath a vehicle clears is therefore W = 2 (scan radius + target radius), the W of
-  the campaign's T*.
-- **Teammates' plans** count as searched: every leg a vehicle has been given and not yet
-  flown (its own included) is drawn on a second raster of counts, and a cell under a
-  planned leg is worth nothing to a candidate. A leg is taken off once its waypoint is
-  reached (the readings have cleared its ground by then) or the plan is dropped.
-- **The gain** of a chromosome is the worth of the cells neither cleared nor planned
-  within the detection range of its path, sampled every :data:`SAMPLE_STEP_M` (each cell
-  counted once per chromosome), times the cell area, divided by the path's flight time.
-  A cell's worth is the planning vehicle's share of it (nearer the end of its own plan
-  than of a teammate's: a soft Voronoi split, :data:`SHARE_SCALE_M`), raised by
-  :data:`EDGE_BONUS` where its surroundings are already searched or outside the area.
+  that reading a positive fitness. The swath a vehicle clears is therefore
+  W = 2 (scan radius + target radius), the W of the campaign's T* and of the bound.
+- **Teammates' plans** count as searched, at the time they are planned to search it:
+  every vehicle's issued legs not yet flown and its best chromosome after them are
+  painted on a raster of the earliest planned time per cell (flown at cruise speed from
+  when each leg starts). A leg is taken off once its waypoint is reached (the readings
+  have cleared its ground by then) or the plan is dropped (a role change, a lost
+  vehicle).
+- **The fitness** of a chromosome is the sum, over the cells its path first comes
+  within the detection range of at time t before the horizon H, of
+  ``min(planned time, H) - t`` (a cleared cell's planned time is 0), times the cell
+  area: the ground it adds per second of flight, each square metre counted for the
+  seconds by which it is searched sooner, in m^2 s. Over a uniformly placed target that
+  is the expected first-detection time the path saves, which is what the campaign
+  measures; the plain "new ground per second" a greedy planner maximises leaves strips
+  along the edges that cost a long way back (the tail of the previous design, P90
+  2.5 x the bound's). H is now plus :data:`HORIZON_FACTOR` times the time the searching
+  vehicles need to sweep the ground still open: ground a plan cannot reach before H is
+  left to later choices, so a plan does not trade its early ground for a far corner.
 
-Each time a vehicle needs a point the population is seeded (last time's survivors with
-their first waypoint dropped, points straight ahead, random cells still open), then
-:data:`GENERATIONS` rounds of mutation (each gene moved by a Gaussian step that shrinks
-round by round, or sent to a random open cell) and elitist selection keep the best
-:data:`POPULATION`. The best chromosome's first waypoint is flown; the rest seeds the next
-choice (receding horizon). The gains of a whole generation are computed in one compiled
-call.
+When the search starts the searching vehicles' plans are evolved together
+(:data:`ROUNDS` rounds of cooperative coevolution: each vehicle's population in turn,
+the others' best plans counted as searched), so no vehicle takes ground a teammate
+reaches sooner. Each time a vehicle needs a point its population (shifted by the
+waypoint issued last, a random open cell appended) is evolved again for
+:data:`REPLAN_GENERATIONS` rounds against its teammates' current plans (a receding
+horizon): mutation (each gene moved by a Gaussian step that shrinks round by round, or
+the chromosome's waypoint dropped and a random open cell appended) and elitist selection
+keep the best :data:`POPULATION`; the best chromosome's first waypoint is flown. The
+gains of a whole generation are computed in one compiled call.
 
 The pattern is exhausted once no cell is left where a target's centre could be; the
 swarm core then sweeps the ground the sensor has not yet seen (the area's edges).
@@ -62,34 +71,33 @@ from gcs.search.coverage import CellRaster, Coverage
 from geometry.angles import wrap_pi_one
 from geometry.compiled import kernel
 
-#: Waypoints per chromosome: the leg flown and one more that judges where it leaves the
-#: vehicle (a leg into a corner scores its way out).
-HORIZON = 2
+#: Waypoints per chromosome: enough legs to sweep a vehicle's share of the area.
+HORIZON = int(__import__("os").environ.get("X_HORIZON", 6))
 #: Survivors kept per vehicle, and children per generation.
-POPULATION = 16
-#: Rounds of mutation and selection per point chosen.
-GENERATIONS = 5
+POPULATION = int(__import__("os").environ.get("X_POPULATION", 24))
+#: Rounds of mutation and selection per vehicle and coevolution round.
+GENERATIONS = int(__import__("os").environ.get("X_GENERATIONS", 40))
+#: Rounds of cooperative coevolution when the search starts.
+ROUNDS = int(__import__("os").environ.get("X_ROUNDS", 4))
+#: Rounds of mutation and selection when a vehicle needs its next point.
+REPLAN_GENERATIONS = int(__import__("os").environ.get("X_REPLAN_GENERATIONS", 12))
 #: Path samples this far apart, metres: two cells of the raster; a disk of the detection
 #: range (500 m) swept in such steps clears a swath within 0.5 % of its full width.
 SAMPLE_STEP_M = 100.0
-#: First mutation step as a fraction of the area's larger side; it halves each round.
+#: First mutation step as a fraction of the area's larger side; it halves every
+#: :data:`STEP_HALVING` generations.
 MUTATION_STEP_FRACTION = 0.15
-#: Probability that a mutated gene is sent to a random open cell instead.
-RESET_PROBABILITY = 0.15
+STEP_HALVING = 10
+#: Probability that a gene of a child is moved (one always is).
+MOVE_PROBABILITY = 0.4
+#: Probability that a parent also has a child with one waypoint dropped and a random
+#: open cell appended (the plan's order shifts).
+DROP_PROBABILITY = 0.2
+#: The horizon H as a multiple of the time the searching vehicles need to sweep the
+#: ground still open (N W v): a little past the perfect sweep, where a target's P90 lies.
+HORIZON_FACTOR = float(__import__("os").environ.get("X_HORIZON_FACTOR", 1.35))
 #: Least interval between the two positions a heading is estimated from, seconds.
 HEADING_SAMPLE_S = 1.0
-#: The gain looks at every EVAL_STRIDE-th cell per axis (100 m for 50 m cells), each
-#: standing for EVAL_STRIDE**2 cells: a quarter of the work for a swath 1000 m wide.
-EVAL_STRIDE = 2
-#: Scale of the shares, metres: a cell a teammate's plan ends this much nearer to is
-#: worth 1 / (1 + e) = 0.27 of it to the vehicle planning, one equally near 0.5.
-SHARE_SCALE_M = 300.0
-#: A cell whose surroundings (within the detection range) are all searched or outside the
-#: area is worth 1 + EDGE_BONUS times one in open ground. Paths that clear as much either
-#: way then run along the edges and what is searched, instead of leaving slivers that
-#: nothing is worth flying to until late (a target on the edge of a 3 km square found
-#: at 445 s).
-EDGE_BONUS = 0.3
 
 
 @dataclass(frozen=True)
@@ -104,13 +112,19 @@ class Pose:
 @dataclass(frozen=True)
 class Leg:
     """One planned leg: the waypoint sent, the path's samples (metres, rows north and
-    east), the poses it starts and ends in and its length (metres)."""
+    east), the poses it starts and ends in, its length (metres) and when it is planned
+    to start (seconds of mission time)."""
 
     waypoint: tuple[float, float]
     samples: NDArray[np.float64]
     start: Pose
     end: Pose
     length_m: float
+    start_s: float = 0.0
+
+    def end_s(self, speed_mps: float) -> float:
+        """When the leg is planned to end, flown at `speed_mps`, seconds."""
+        return self.start_s + self.length_m / speed_mps
 
 
 @kernel
@@ -210,8 +224,7 @@ def _count_new(
     cell_east_m: float,
 ) -> float:
     # Sum of `worth` over the cells whose centre is within `reach_m` of some sample, each
-    # counted once (`stamp` marks the cells this call has seen with `stamp_id`); only
-    # every EVAL_STRIDE-th row and column is looked at.
+    # counted once (`stamp` marks the cells this call has seen with `stamp_id`).
     rows, cols = worth.shape
     r2 = reach_m * reach_m
     count = 0.0
@@ -221,16 +234,65 @@ def _count_new(
         last_row = min(math.ceil((p_n + reach_m - north_lo_m) / cell_north_m) + 1, rows)
         first_col = max(math.floor((p_e - reach_m - east_lo_m) / cell_east_m), 0)
         last_col = min(math.ceil((p_e + reach_m - east_lo_m) / cell_east_m) + 1, cols)
-        first_row += (-first_row) % EVAL_STRIDE
-        first_col += (-first_col) % EVAL_STRIDE
-        for i in range(first_row, last_row, EVAL_STRIDE):
+        for i in range(first_row, last_row):
             dn = north_centres_m[i] - p_n
-            for j in range(first_col, last_col, EVAL_STRIDE):
+            for j in range(first_col, last_col):
                 de = east_centres_m[j] - p_e
                 if dn * dn + de * de <= r2 and stamp[i, j] != stamp_id:
                     stamp[i, j] = stamp_id
                     count += worth[i, j]
-    return count * EVAL_STRIDE * EVAL_STRIDE
+    return count
+
+
+@kernel
+def _visit_cells(
+    samples: NDArray[np.float64],
+    n_samples: int,
+    start_s: float,
+    speed_mps: float,
+    horizon_s: float,
+    reach_m: float,
+    planned_s: NDArray[np.float64],
+    stamp: NDArray[np.int64],
+    stamp_id: int,
+    north_centres_m: NDArray[np.float64],
+    east_centres_m: NDArray[np.float64],
+    north_lo_m: float,
+    east_lo_m: float,
+    cell_north_m: float,
+    cell_east_m: float,
+    paint: bool,
+) -> float:
+    # The path's samples are flown from `start_s` at `speed_mps`; each cell whose
+    # centre comes within `reach_m` of one before `horizon_s` is visited once
+    # (`stamp`), at the first such time t. With `paint`, `planned_s` takes the earlier
+    # of its time and t; else the sum of max(0, min(planned, horizon) - t) is returned.
+    rows, cols = planned_s.shape
+    r2 = reach_m * reach_m
+    gain = 0.0
+    flown_m = 0.0
+    for s in range(n_samples):
+        p_n, p_e = samples[s, 0], samples[s, 1]
+        if s > 0:
+            flown_m += math.hypot(p_n - samples[s - 1, 0], p_e - samples[s - 1, 1])
+        t = start_s + flown_m / speed_mps
+        if t >= horizon_s:
+            break
+        first_row = max(math.floor((p_n - reach_m - north_lo_m) / cell_north_m), 0)
+        last_row = min(math.ceil((p_n + reach_m - north_lo_m) / cell_north_m) + 1, rows)
+        first_col = max(math.floor((p_e - reach_m - east_lo_m) / cell_east_m), 0)
+        last_col = min(math.ceil((p_e + reach_m - east_lo_m) / cell_east_m) + 1, cols)
+        for i in range(first_row, last_row):
+            dn = north_centres_m[i] - p_n
+            for j in range(first_col, last_col):
+                de = east_centres_m[j] - p_e
+                if dn * dn + de * de <= r2 and stamp[i, j] != stamp_id:
+                    stamp[i, j] = stamp_id
+                    if paint:
+                        planned_s[i, j] = min(planned_s[i, j], t)
+                    else:
+                        gain += max(min(planned_s[i, j], horizon_s) - t, 0.0)
+    return gain
 
 
 @kernel
@@ -238,12 +300,15 @@ def _population_gain(
     north_m: float,
     east_m: float,
     heading_rad: float,
+    start_s: float,
     genes: NDArray[np.float64],
     radius_m: float,
     acceptance_m: float,
     step_m: float,
+    speed_mps: float,
+    horizon_s: float,
     reach_m: float,
-    worth: NDArray[np.float64],
+    planned_s: NDArray[np.float64],
     stamp: NDArray[np.int64],
     first_stamp_id: int,
     north_centres_m: NDArray[np.float64],
@@ -253,24 +318,22 @@ def _population_gain(
     cell_north_m: float,
     cell_east_m: float,
     buffer: NDArray[np.float64],
-    cells_out: NDArray[np.float64],
-    length_out: NDArray[np.float64],
+    gain_out: NDArray[np.float64],
 ) -> None:
-    # Per chromosome (genes[p] is HORIZON x 2): worth of the new cells (in cells) and path
-    # length; -1 for an infeasible one.
+    # Per chromosome (genes[p] is HORIZON x 2): its gain in cell-seconds; -inf for an
+    # infeasible one.
     for p in range(genes.shape[0]):
-        n, length_m, ok, _, _, _ = _sample_path(
+        n, _, ok, _, _, _ = _sample_path(
             north_m, east_m, heading_rad, genes[p], radius_m, acceptance_m, step_m, buffer
         )
         if not ok:
-            cells_out[p] = -1
-            length_out[p] = math.inf
+            gain_out[p] = -math.inf
             continue
-        cells_out[p] = _count_new(
-            buffer, n, reach_m, worth, stamp, first_stamp_id + p, north_centres_m,
-            east_centres_m, north_lo_m, east_lo_m, cell_north_m, cell_east_m,
+        gain_out[p] = _visit_cells(
+            buffer, n, start_s, speed_mps, horizon_s, reach_m, planned_s, stamp,
+            first_stamp_id + p, north_centres_m, east_centres_m, north_lo_m, east_lo_m,
+            cell_north_m, cell_east_m, False,
         )  # fmt: skip
-        length_out[p] = length_m
 
 
 def plan_leg(
@@ -279,6 +342,7 @@ def plan_leg(
     radius_m: float,
     acceptance_m: float,
     step_m: float = SAMPLE_STEP_M,
+    start_s: float = 0.0,
 ) -> Leg | None:
     """The leg the guidance flies from `start` to `waypoint`, or None if it cannot.
 
@@ -295,6 +359,8 @@ def plan_leg(
         next one, metres.
     step_m : float
         Spacing of the samples, metres.
+    start_s : float
+        When the leg starts, seconds of mission time.
     """
     size = math.ceil(2.0 * math.pi * radius_m / step_m) + 16
     size += math.ceil((math.dist((start.north_m, start.east_m), waypoint) + radius_m) / step_m)
@@ -305,14 +371,15 @@ def plan_leg(
     )  # fmt: skip
     if not ok:
         return None
-    return Leg(waypoint, out[:n].copy(), start, Pose(end_n, end_e, end_heading), length_m)
+    return Leg(waypoint, out[:n].copy(), start, Pose(end_n, end_e, end_heading), length_m, start_s)
 
 
 class AdaptiveSearch:
     """The `adaptive` search pattern (see the module docstring).
 
     It sees every reading's position through :meth:`observe` (the swarm core passes
-    them on), which clears ground and tracks each vehicle's heading and legs flown.
+    them on), which clears ground and tracks each vehicle's pose, the mission time and
+    the legs flown.
 
     Parameters
     ----------
@@ -329,9 +396,10 @@ class AdaptiveSearch:
         self._rng = rng
         self._radius_m = config.turn_radius_m
         self._reach_m = config.detection_range_m
+        self._reach_m = self._reach_m * float(__import__("os").environ.get("X_REACHF", 1.0))
         self._acceptance_m = config.acceptance_radius_m
+        self._speed_mps = config.speed_mps
         self._cleared: CellRaster = coverage.blank_raster()
-        self._planned: CellRaster = coverage.blank_raster()
         self._layout = self._cleared.layout()
         self._uncleared = self._cleared.counts.size
         self._stamp = np.zeros(self._cleared.counts.shape, dtype=np.int64)
@@ -346,6 +414,7 @@ class AdaptiveSearch:
         self._centre = (0.5 * sum(area.north_m), 0.5 * sum(area.east_m))
         self._step_m = MUTATION_STEP_FRACTION * float(np.max(self._high - self._low))
         diagonal_m = float(np.hypot(*(self._high - self._low)))
+        self._crossing_s = diagonal_m / self._speed_mps
         self._buffer = np.empty(
             (
                 HORIZON
@@ -357,11 +426,16 @@ class AdaptiveSearch:
                 2,
             )
         )
+        self._now_s = 0.0
         self._legs: dict[int, deque[Leg]] = {}
         self._released: set[int] = set()
         self._poses: dict[int, Pose] = {}
         self._heading_sample: dict[int, tuple[float, float, float]] = {}
+        # Candidate plans from where each vehicle's issued legs end (the pose they start
+        # from), best first, and the best one's fitness.
         self._population: dict[int, NDArray[np.float64]] = {}
+        self._plan_start: dict[int, Pose] = {}
+        self._best: dict[int, float] = {}
 
     @property
     def turn_radius_m(self) -> float:
@@ -372,6 +446,7 @@ class AdaptiveSearch:
 
     def observe(self, vehicle_id: int, now_s: float, north_m: float, east_m: float) -> None:
         """A reading's position: clear the ground it rules out, track pose and legs."""
+        self._now_s = max(self._now_s, now_s)
         self._uncleared -= self._cleared.add_disk(north_m, east_m, self._reach_m)
         last = self._heading_sample.get(vehicle_id)
         if last is None or now_s - last[0] >= HEADING_SAMPLE_S:
@@ -392,42 +467,56 @@ class AdaptiveSearch:
         ]
         if reached:
             for _ in range(reached[-1] + 1):
-                self._unplan(legs.popleft())
+                legs.popleft()
 
     # --- the pattern ----------------------------------------------------------------
 
     def next_point(
         self, vehicle_id: int, from_north_m: float, from_east_m: float
     ) -> tuple[float, float] | None:
-        """The best first waypoint of an evolved chromosome, or None when no ground is left
-        that a flyable path can reach."""
-        start = self._start_pose(vehicle_id, from_north_m, from_east_m)
-        worth = self._worth(vehicle_id, start)
-        open_index = np.flatnonzero(worth)
+        """The first waypoint of the vehicle's best evolved plan, or None when no ground is
+        left that a flyable path can reach."""
+        open_index = self._open_index(exclude=None)
         if open_index.size == 0:
             return None
-        genes = self._seed(vehicle_id, start, open_index)
-        fitness = self._fitness(start, genes, worth)
-        order = np.argsort(-fitness, kind="stable")[:POPULATION]
-        genes, fitness = genes[order], fitness[order]
-        for generation in range(GENERATIONS):
-            children = self._mutate(genes, generation, open_index)
-            genes = np.concatenate([genes, children])
-            fitness = np.concatenate([fitness, self._fitness(start, children, worth)])
-            order = np.argsort(-fitness, kind="stable")[:POPULATION]
-            genes, fitness = genes[order], fitness[order]
-        if not fitness[0] > 0.0:
+        start = self._start_pose(vehicle_id, from_north_m, from_east_m)
+        if vehicle_id not in self._population:
+            group = [vehicle_id] + [
+                v
+                for v in sorted(self._heading_sample)
+                if v != vehicle_id
+                and v not in self._population
+                and v not in self._released
+                and not self._legs.get(v)
+            ]
+            first = {v: self._start_pose(v, *self._heading_sample[v][1:]) for v in group[1:]}
+            first[vehicle_id] = start
+            for _ in range(ROUNDS if len(group) > 1 else 1):
+                for v in group:
+                    self._evolve(v, first[v], GENERATIONS)
+        else:
+            self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
+        genes, fitness = self._population[vehicle_id], self._best[vehicle_id]
+        if not fitness > 0.0:
             self._population.pop(vehicle_id, None)
             return None
         waypoint = (float(genes[0, 0, 0]), float(genes[0, 0, 1]))
-        leg = plan_leg(start, waypoint, self._radius_m, self._acceptance_m)
+        leg = plan_leg(
+            start,
+            waypoint,
+            self._radius_m,
+            self._acceptance_m,
+            start_s=self._plan_end_s(vehicle_id),
+        )
         if leg is None:  # feasible as part of the chromosome, so as a leg alone
             raise RuntimeError(f"vehicle {vehicle_id}: best chromosome is not flyable")
-        self._population[vehicle_id] = genes
+        shifted = np.empty_like(genes)
+        shifted[:, :-1] = genes[:, 1:]
+        shifted[:, -1] = self._random_cells(open_index, genes.shape[0])
+        self._population[vehicle_id] = shifted
+        self._plan_start[vehicle_id] = leg.end
         self._released.discard(vehicle_id)
         self._legs.setdefault(vehicle_id, deque()).append(leg)
-        for north_m, east_m in leg.samples:
-            self._planned.add_disk(north_m, east_m, self._reach_m)
         return waypoint
 
     def release(
@@ -436,9 +525,8 @@ class AdaptiveSearch:
         points: Sequence[tuple[float, float]],
         last_position: tuple[float, float] | None,
     ) -> None:
-        """The vehicle's plan is dropped: its legs no longer count as planned."""
-        for leg in self._legs.pop(vehicle_id, deque()):
-            self._unplan(leg)
+        """The vehicle's plan is dropped: its legs and plan no longer count as planned."""
+        self._legs.pop(vehicle_id, None)
         self._population.pop(vehicle_id, None)
         self._released.add(vehicle_id)
 
@@ -447,76 +535,126 @@ class AdaptiveSearch:
         return self._uncleared == 0
 
     def legs(self, vehicle_id: int) -> list[Leg]:
-        """The vehicle's planned legs not yet flown, in order."""
+        """The vehicle's issued legs not yet flown, in order."""
         return list(self._legs.get(vehicle_id, ()))
+
+    def plan(self, vehicle_id: int) -> NDArray[np.float64] | None:
+        """The vehicle's best plan after its issued legs (HORIZON x 2, metres), if any."""
+        population = self._population.get(vehicle_id)
+        return None if population is None else population[0].copy()
 
     def new_area_per_second(self, start: Pose, waypoints: Sequence[tuple[float, float]]) -> float:
         """Ground a path through `waypoints` from `start` newly clears per second of flight
-        (neither cleared nor planned; the gain before shares and the edge bonus), m^2/s;
-        -inf if a leg cannot be flown."""
+        (neither cleared nor planned by any vehicle), m^2/s; -inf if a leg cannot be flown."""
+        n, length_m, ok, _, _, _ = _sample_path(
+            start.north_m, start.east_m, start.heading_rad,
+            np.asarray(waypoints, dtype=np.float64).reshape(-1, 2), self._radius_m,
+            self._acceptance_m, SAMPLE_STEP_M, self._buffer,
+        )  # fmt: skip
+        if not ok:
+            return -math.inf
+        open_cells = np.isinf(self._planned_s(exclude=None)).astype(np.float64)
+        layout = self._layout
+        self._stamp_id += 1
+        cells = _count_new(
+            self._buffer, n, self._reach_m, open_cells, self._stamp, self._stamp_id,
+            layout.north_centres_m, layout.east_centres_m, layout.north_lo_m,
+            layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
+        )  # fmt: skip
+        seconds = max(length_m, SAMPLE_STEP_M) / self._speed_mps
+        return float(cells * self._cell_area_m2 / seconds)
+
+    def seconds_saved(
+        self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
+    ) -> float:
+        """The fitness of a plan for `vehicle_id` through `waypoints` from `start` at
+        `start_s`: the square-metre seconds by which it searches ground sooner than
+        teammates' plans and the vehicle's own issued legs do, within the horizon; -inf
+        if a leg cannot be flown."""
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
-        worth = ((self._cleared.counts == 0) & (self._planned.counts == 0)).astype(np.float64)
-        return float(self._fitness(start, genes, worth)[0])
+        planned_s = self._planned_s(exclude=vehicle_id)
+        return float(self._fitness(start, start_s, genes, planned_s)[0])
+
+    def horizon_s(self) -> float:
+        """Now plus HORIZON_FACTOR times the time the searching vehicles need to sweep the
+        open ground at N W v, or plus the time to fly across the area if that is longer
+        (so that the last open ground is always worth flying to), seconds."""
+        searching = max(1, len({*self._heading_sample} - self._released))
+        rate_m2ps = searching * 2.0 * self._reach_m * self._speed_mps
+        sweep_s = HORIZON_FACTOR * self._uncleared * self._cell_area_m2 / rate_m2ps
+        return self._now_s + max(
+            sweep_s, float(__import__("os").environ.get("X_CROSS", 1.0)) * self._crossing_s
+        )
 
     # --- internals --------------------------------------------------------------------
 
-    def _worth(self, vehicle_id: int, start: Pose) -> NDArray[np.float64]:
-        # Cells neither cleared nor planned, each worth the planning vehicle's share of it:
-        # 1 / (1 + exp((d_own - d_other) / SHARE_SCALE_M)), with d_own the distance from
-        # where its plan ends and d_other that from the nearest other claimant's.
-        # Claimants are the vehicles with legs planned (from where their plan ends) and
-        # those not yet planned for and never released (from where they are); a
-        # pinpointer or a lost vehicle claims nothing.
-        open_cells = (self._cleared.counts == 0) & (self._planned.counts == 0)
-        others = [
-            (legs[-1].end.north_m, legs[-1].end.east_m)
-            for v, legs in self._legs.items()
-            if v != vehicle_id and legs
-        ] + [
-            (pose.north_m, pose.east_m)
-            for v, pose in self._poses.items()
-            if v != vehicle_id and not self._legs.get(v) and v not in self._released
-        ]
-        if not others:
-            return open_cells.astype(np.float64)
-        centres = self._cell_centres
-        own_m = np.hypot(centres[:, 0] - start.north_m, centres[:, 1] - start.east_m)
-        points = np.asarray(others)
-        other_m = np.sqrt(
-            np.min(
-                (centres[:, None, 0] - points[None, :, 0]) ** 2
-                + (centres[:, None, 1] - points[None, :, 1]) ** 2,
-                axis=1,
-            )
-        )
-        share = 1.0 / (1.0 + np.exp(np.clip((own_m - other_m) / SHARE_SCALE_M, -50.0, 50.0)))
-        return np.where(open_cells.ravel(), share, 0.0).reshape(open_cells.shape) * (
-            1.0 + EDGE_BONUS * self._enclosure(open_cells)
-        )
+    def _evolve(self, vehicle_id: int, start: Pose, generations: int) -> None:
+        # The vehicle's population, seeded from its last one (or at random) and evolved
+        # against the others' plans; leaves it sorted, with its start and best fitness.
+        open_index = self._open_index(exclude=vehicle_id)
+        if open_index.size == 0:
+            open_index = self._open_index(exclude=None)
+        planned_s = self._planned_s(exclude=vehicle_id)
+        start_s = self._plan_end_s(vehicle_id)
+        genes = self._seed(vehicle_id, start, open_index)
+        fitness = self._fitness(start, start_s, genes, planned_s)
+        order = np.argsort(-fitness, kind="stable")[:POPULATION]
+        genes, fitness = genes[order], fitness[order]
+        for generation in range(generations):
+            children = self._mutate(genes, generation, open_index)
+            genes = np.concatenate([genes, children])
+            fitness = np.concatenate([fitness, self._fitness(start, start_s, children, planned_s)])
+            order = np.argsort(-fitness, kind="stable")[:POPULATION]
+            genes, fitness = genes[order], fitness[order]
+        self._population[vehicle_id] = genes
+        self._plan_start[vehicle_id] = start
+        self._best[vehicle_id] = float(fitness[0])
 
-    def _enclosure(self, open_cells: NDArray[np.bool_]) -> NDArray[np.float64]:
-        # Per cell, the fraction of the square of half side the detection range round it
-        # that is not open (cleared, planned or outside the area), by a summed-area table.
-        half = max(1, round(self._reach_m / self._layout.cell_north_m))
-        closed = np.pad((~open_cells).astype(np.float64), half + 1, constant_values=1.0)
-        table = closed.cumsum(axis=0).cumsum(axis=1)
-        rows, cols = open_cells.shape
-        side = 2 * half + 1
-        i, j = np.arange(rows)[:, None] + 1, np.arange(cols)[None, :] + 1
-        window = (
-            table[i + side - 1, j + side - 1]
-            - table[i - 1, j + side - 1]
-            - table[i + side - 1, j - 1]
-            + table[i - 1, j - 1]
-        )
-        return np.asarray(window / (side * side))
+    def _plan_end_s(self, vehicle_id: int) -> float:
+        # When the vehicle's issued legs are planned to end (now, if they are flown).
+        legs = self._legs.get(vehicle_id)
+        return max(self._now_s, legs[-1].end_s(self._speed_mps)) if legs else self._now_s
 
-    def _unplan(self, leg: Leg) -> None:
-        for north_m, east_m in leg.samples:
-            self._planned.add_disk(north_m, east_m, self._reach_m, delta=-1)
+    def _planned_s(self, exclude: int | None) -> NDArray[np.float64]:
+        # Per cell, the earliest time a plan searches it: 0 where cleared, inf where no
+        # plan reaches. Every
+        # vehicle's issued legs count, and every plan but the excluded vehicle's.
+        planned_s = np.where(self._cleared.counts > 0, 0.0, math.inf)
+        for legs in self._legs.values():
+            for leg in legs:
+                self._paint(leg.samples, leg.samples.shape[0], leg.start_s, planned_s)
+        for vehicle_id, population in self._population.items():
+            if vehicle_id == exclude:
+                continue
+            start = self._plan_start[vehicle_id]
+            n, _, ok, _, _, _ = _sample_path(
+                start.north_m, start.east_m, start.heading_rad, population[0], self._radius_m,
+                self._acceptance_m, SAMPLE_STEP_M, self._buffer,
+            )  # fmt: skip
+            if ok:
+                self._paint(self._buffer, n, self._plan_end_s(vehicle_id), planned_s)
+        return planned_s
+
+    def _paint(
+        self, samples: NDArray[np.float64], n: int, start_s: float, planned_s: NDArray[np.float64]
+    ) -> None:
+        layout = self._layout
+        self._stamp_id += 1
+        _visit_cells(
+            samples, n, start_s, self._speed_mps, math.inf, self._reach_m, planned_s,
+            self._stamp, self._stamp_id, layout.north_centres_m, layout.east_centres_m,
+            layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m, True,
+        )  # fmt: skip
+
+    def _open_index(self, exclude: int | None) -> NDArray[np.intp]:
+        # Cells not cleared and (with `exclude`) planned by no one else: where random
+        # genes go.
+        if exclude is None:
+            return np.flatnonzero(self._cleared.counts == 0)
+        return np.flatnonzero(np.isinf(self._planned_s(exclude)))
 
     def _start_pose(self, vehicle_id: int, north_m: float, east_m: float) -> Pose:
-        # The end pose of the vehicle's last planned leg if the plan ends there; its pose
+        # The end pose of the vehicle's last issued leg if the plan ends there; its pose
         # if the plan is empty; else (a migration or pinpoint point ends the plan) the
         # point, reached on the line from where the vehicle is.
         legs = self._legs.get(vehicle_id)
@@ -548,43 +686,44 @@ class AdaptiveSearch:
         )
         seeds.append(straight)
         previous = self._population.get(vehicle_id)
-        legs = self._legs.get(vehicle_id)
-        if previous is not None and legs and legs[-1].end == start:
-            shifted = np.empty_like(previous)
-            shifted[:, :-1] = previous[:, 1:]
-            shifted[:, -1] = self._random_cells(open_index, previous.shape[0])
-            seeds.append(shifted)
+        if previous is not None:
+            seeds.append(previous)
         return np.clip(np.concatenate(seeds), self._low, self._high)
 
     def _mutate(
         self, parents: NDArray[np.float64], generation: int, open_index: NDArray[np.intp]
     ) -> NDArray[np.float64]:
         children = parents.copy()
-        shape = children.shape[:2]
-        step_m = self._step_m * 0.5**generation
-        moved = self._rng.random(shape) < 0.5
+        count, genes = children.shape[:2]
+        step_m = self._step_m * 0.5 ** (generation / STEP_HALVING)
+        moved = self._rng.random((count, genes)) < MOVE_PROBABILITY
         # Every child differs from its parent in at least one gene.
-        forced = self._rng.integers(0, shape[1], size=shape[0])
-        moved[np.arange(shape[0]), forced] = True
+        moved[np.arange(count), self._rng.integers(0, genes, size=count)] = True
         children[moved] += self._rng.normal(0.0, step_m, size=(int(moved.sum()), 2))
-        reset = moved & (self._rng.random(shape) < RESET_PROBABILITY)
-        children[reset] = self._random_cells(open_index, int(reset.sum()))
-        return np.clip(children, self._low, self._high)
+        dropping = np.flatnonzero(self._rng.random(count) < DROP_PROBABILITY)
+        dropped = parents[dropping].copy()
+        for row, k in enumerate(self._rng.integers(0, genes, size=dropping.size)):
+            dropped[row, k:-1] = dropped[row, k + 1 :].copy()
+        dropped[:, -1] = self._random_cells(open_index, dropping.size)
+        return np.clip(np.concatenate([children, dropped]), self._low, self._high)
 
     def _fitness(
-        self, start: Pose, genes: NDArray[np.float64], worth: NDArray[np.float64]
+        self,
+        start: Pose,
+        start_s: float,
+        genes: NDArray[np.float64],
+        planned_s: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         count = genes.shape[0]
-        cells = np.empty(count)
-        length_m = np.empty(count)
+        gain = np.empty(count)
         layout = self._layout
         _population_gain(
-            start.north_m, start.east_m, start.heading_rad, np.ascontiguousarray(genes),
-            self._radius_m, self._acceptance_m, SAMPLE_STEP_M, self._reach_m, worth,
-            self._stamp, self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
+            start.north_m, start.east_m, start.heading_rad, start_s,
+            np.ascontiguousarray(genes), self._radius_m, self._acceptance_m, SAMPLE_STEP_M,
+            self._speed_mps, self.horizon_s(), self._reach_m, planned_s, self._stamp,
+            self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
-            self._buffer, cells, length_m,
+            self._buffer, gain,
         )  # fmt: skip
         self._stamp_id += count
-        seconds = np.maximum(length_m, SAMPLE_STEP_M) / self._config.speed_mps
-        return np.where(cells >= 0, cells * self._cell_area_m2 / seconds, -np.inf)
+        return gain * self._cell_area_m2

@@ -188,3 +188,57 @@ def test_the_next_vehicle_plans_beside_a_teammates_leg_not_over_it() -> None:
     assert shared.new_area_per_second(leg_2.start, [leg_2.waypoint]) >= (
         2.0 / 3.0 * alone.new_area_per_second(leg_2.start, [leg_2.waypoint])
     )
+
+
+def first_reached_s(north_m: np.ndarray, east_m: np.ndarray) -> np.ndarray:
+    """When the straight NORTH leg first comes within the detection range of a point, by
+    hand: it flies up the line east = 500 m from north = -1000 m at 42.08 m/s."""
+    off_m = np.abs(east_m - 500.0)
+    along_m = north_m - np.sqrt(np.maximum(DETECTION_M**2 - off_m**2, 0.0))
+    return np.where(off_m <= DETECTION_M, (np.maximum(along_m, -1000.0) + 1000.0) / 42.08, np.inf)
+
+
+def test_a_straight_leg_saves_the_seconds_each_square_metre_is_searched_before_the_horizon() -> (
+    None
+):
+    # Over open ground nothing else would search before the horizon H: every square metre
+    # the leg reaches at t (before its end at 3000 m, and before H) is worth H - t.
+    pattern = strip_search()
+    horizon_s = pattern.horizon_s()
+    step_m = 5.0
+    north_m, east_m = np.meshgrid(
+        np.arange(step_m / 2, 4000.0, step_m), np.arange(step_m / 2, 1000.0, step_m)
+    )
+    reached_s = first_reached_s(north_m, east_m)
+    # The leg ends at 3000 m: beyond, only what is within range of its end is reached.
+    end_m = 3000.0
+    reached_s[(north_m > end_m) & (np.hypot(north_m - end_m, east_m - 500.0) > DETECTION_M)] = (
+        np.inf
+    )
+    expected = float(np.sum(np.maximum(horizon_s - reached_s, 0.0))) * step_m**2
+    saved = pattern.seconds_saved(1, NORTH, 0.0, [WAYPOINT])
+    assert saved == pytest.approx(expected, rel=0.03)
+
+
+def test_a_teammates_plan_counts_as_searched_at_the_time_it_is_planned_to_be() -> None:
+    pattern = search()
+    fresh = search()
+    teammate = Pose(-300.0, 500.0, math.radians(45.0))
+    place(pattern, 2, teammate)
+    place(fresh, 2, teammate)
+    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
+    (leg,) = pattern.legs(2)
+    plan = pattern.plan(2)
+    assert plan is not None
+    path = [leg.waypoint, *map(tuple, plan)]
+    alone = fresh.seconds_saved(1, leg.start, leg.start_s, path)
+    assert alone > 0.0
+    # The teammate's own path flown at the same time saves nothing (but for the chords'
+    # few centimetres short of the arcs); flown 10 s sooner it saves 10 s on (nearly)
+    # every square metre it searches before the horizon.
+    assert pattern.seconds_saved(1, leg.start, leg.start_s, path) <= 1e-3 * alone
+    sooner = pattern.seconds_saved(1, leg.start, leg.start_s - 10.0, path)
+    searched_m2 = fresh.seconds_saved(1, leg.start, leg.start_s - 1.0, path) - alone
+    assert sooner == pytest.approx(10.0 * searched_m2, rel=0.05)
+    pattern.release(2, [leg.waypoint], None)
+    assert pattern.seconds_saved(1, leg.start, leg.start_s, path) == alone
