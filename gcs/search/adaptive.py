@@ -67,20 +67,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.search.config import SearchConfig
+from gcs.search.conflicts import CONFLICT_M
+from gcs.search.conflicts import HORIZON_S as LOOK_AHEAD_S
 from gcs.search.coverage import CellRaster, Coverage
-from geometry.angles import wrap_pi_one
+from gcs.search.entry import migration_point
 from geometry.compiled import kernel
+from geometry.dubins import sample_path
 
 #: Waypoints per chromosome: enough legs to sweep a vehicle's share of the area.
-HORIZON = int(__import__("os").environ.get("X_HORIZON", 6))
+HORIZON = 6
 #: Survivors kept per vehicle, and children per generation.
-POPULATION = int(__import__("os").environ.get("X_POPULATION", 24))
+POPULATION = 24
 #: Rounds of mutation and selection per vehicle and coevolution round.
-GENERATIONS = int(__import__("os").environ.get("X_GENERATIONS", 40))
+GENERATIONS = 40
 #: Rounds of cooperative coevolution when the search starts.
-ROUNDS = int(__import__("os").environ.get("X_ROUNDS", 4))
+ROUNDS = 4
 #: Rounds of mutation and selection when a vehicle needs its next point.
-REPLAN_GENERATIONS = int(__import__("os").environ.get("X_REPLAN_GENERATIONS", 12))
+REPLAN_GENERATIONS = 12
 #: Path samples this far apart, metres: two cells of the raster; a disk of the detection
 #: range (500 m) swept in such steps clears a swath within 0.5 % of its full width.
 SAMPLE_STEP_M = 100.0
@@ -95,7 +98,18 @@ MOVE_PROBABILITY = 0.4
 DROP_PROBABILITY = 0.2
 #: The horizon H as a multiple of the time the searching vehicles need to sweep the
 #: ground still open (N W v): a little past the perfect sweep, where a target's P90 lies.
-HORIZON_FACTOR = float(__import__("os").environ.get("X_HORIZON_FACTOR", 1.35))
+HORIZON_FACTOR = 1.35
+#: Each sample of a path the swarm core's conflict probe would call a conflict with a
+#: teammate's plan (:mod:`gcs.search.conflicts`: projected straight on, nearer than
+#: CONFLICT_M within LOOK_AHEAD_S) costs this many cell-seconds, more than any gain: a
+#: conflict sends both vehicles on detours off their plans.
+CONFLICT_COST = 1e9
+#: Teammates' planned tracks are compared every TRACK_STEP_S.
+TRACK_STEP_S = 1.0
+#: Where a track is when its vehicle has no plan then, metres (no vehicle is near).
+FAR_M = 1e9
+#: The horizon is renewed once it is this near, seconds.
+RENEW_BEFORE_S = 30.0
 #: Least interval between the two positions a heading is estimated from, seconds.
 HEADING_SAMPLE_S = 1.0
 
@@ -125,87 +139,6 @@ class Leg:
     def end_s(self, speed_mps: float) -> float:
         """When the leg is planned to end, flown at `speed_mps`, seconds."""
         return self.start_s + self.length_m / speed_mps
-
-
-@kernel
-def _leg(
-    north_m: float,
-    east_m: float,
-    heading_rad: float,
-    to_north_m: float,
-    to_east_m: float,
-    radius_m: float,
-    acceptance_m: float,
-) -> tuple[bool, float, float, float, float, float, float, float, float, float, float]:
-    # The arc and tangent the guidance flies to a point (see the module docstring).
-    # Returns (feasible, side (+1 right, -1 left), centre north/east, start angle of the
-    # vehicle on the circle seen from its centre, arc swept (rad), tangent point
-    # north/east, heading on the tangent, switch point north/east).
-    bearing = math.atan2(to_east_m - east_m, to_north_m - north_m)
-    side = 1.0 if wrap_pi_one(bearing - heading_rad) >= 0.0 else -1.0
-    centre_n = north_m - side * radius_m * math.sin(heading_rad)
-    centre_e = east_m + side * radius_m * math.cos(heading_rad)
-    d_n, d_e = to_north_m - centre_n, to_east_m - centre_e
-    d = math.hypot(d_n, d_e)
-    nothing = (False, side, centre_n, centre_e, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if d <= radius_m:
-        return nothing
-    tangent_m = math.sqrt(d * d - radius_m * radius_m)
-    if tangent_m < acceptance_m:
-        return nothing
-    theta_t = math.atan2(d_e, d_n) - side * math.acos(radius_m / d)
-    theta_0 = heading_rad - side * 0.5 * math.pi
-    arc = (side * (theta_t - theta_0)) % (2.0 * math.pi)
-    if arc > 2.0 * math.pi - 1e-9:
-        arc = 0.0
-    heading_t = wrap_pi_one(theta_t + side * 0.5 * math.pi)
-    tangent_n = centre_n + radius_m * math.cos(theta_t)
-    tangent_e = centre_e + radius_m * math.sin(theta_t)
-    switch_n = to_north_m - acceptance_m * math.cos(heading_t)
-    switch_e = to_east_m - acceptance_m * math.sin(heading_t)
-    return (True, side, centre_n, centre_e, theta_0, arc, tangent_n, tangent_e, heading_t,
-            switch_n, switch_e)  # fmt: skip
-
-
-@kernel
-def _sample_path(
-    north_m: float,
-    east_m: float,
-    heading_rad: float,
-    waypoints: NDArray[np.float64],
-    radius_m: float,
-    acceptance_m: float,
-    step_m: float,
-    out: NDArray[np.float64],
-) -> tuple[int, float, bool, float, float, float]:
-    # Samples of the path through `waypoints` (rows north, east) into `out`, about
-    # `step_m` apart, the start and each leg's ends included. Returns (samples written,
-    # length flown in metres, feasible, end pose north/east/heading).
-    n = 0
-    length_m = 0.0
-    for k in range(waypoints.shape[0]):
-        ok, side, c_n, c_e, theta_0, arc, t_n, t_e, psi, s_n, s_e = _leg(
-            north_m, east_m, heading_rad, waypoints[k, 0], waypoints[k, 1], radius_m,
-            acceptance_m,
-        )  # fmt: skip
-        straight_m = math.hypot(s_n - t_n, s_e - t_e)
-        n_arc = math.ceil(radius_m * arc / step_m)
-        n_straight = max(1, math.ceil(straight_m / step_m))
-        if not ok or n + n_arc + n_straight + 1 > out.shape[0]:
-            return n, length_m, False, north_m, east_m, heading_rad
-        for i in range(n_arc):
-            theta = theta_0 + side * arc * i / n_arc
-            out[n, 0] = c_n + radius_m * math.cos(theta)
-            out[n, 1] = c_e + radius_m * math.sin(theta)
-            n += 1
-        for i in range(n_straight + 1):
-            f = i / n_straight
-            out[n, 0] = t_n + f * (s_n - t_n)
-            out[n, 1] = t_e + f * (s_e - t_e)
-            n += 1
-        length_m += radius_m * arc + straight_m
-        north_m, east_m, heading_rad = s_n, s_e, psi
-    return n, length_m, True, north_m, east_m, heading_rad
 
 
 @kernel
@@ -296,6 +229,49 @@ def _visit_cells(
 
 
 @kernel
+def _conflicts(
+    samples: NDArray[np.float64],
+    n_samples: int,
+    start_s: float,
+    speed_mps: float,
+    tracks: NDArray[np.float64],
+    tracks_start_s: float,
+    tracks_step_s: float,
+    conflict_m: float,
+    look_ahead_s: float,
+) -> int:
+    # How many of the path's samples (flown from `start_s`) the swarm core's conflict
+    # probe would call a conflict with a teammate's planned track (`tracks[m, k]`: north,
+    # east and velocity at tracks_start_s + k tracks_step_s): farther apart than
+    # `conflict_m`, but nearer at the closest approach of both flown straight on within
+    # `look_ahead_s` (the probe's rule, :mod:`gcs.search.conflicts`).
+    count = 0
+    flown_m = 0.0
+    for s in range(n_samples - 1):
+        p_n, p_e = samples[s, 0], samples[s, 1]
+        if s > 0:
+            flown_m += math.hypot(p_n - samples[s - 1, 0], p_e - samples[s - 1, 1])
+        step_m = math.hypot(samples[s + 1, 0] - p_n, samples[s + 1, 1] - p_e)
+        if step_m == 0.0:
+            continue
+        v_n = speed_mps * (samples[s + 1, 0] - p_n) / step_m
+        v_e = speed_mps * (samples[s + 1, 1] - p_e) / step_m
+        k = round((start_s + flown_m / speed_mps - tracks_start_s) / tracks_step_s)
+        if k < 0 or k >= tracks.shape[1]:
+            continue
+        for m in range(tracks.shape[0]):
+            r_n, r_e = tracks[m, k, 0] - p_n, tracks[m, k, 1] - p_e
+            if r_n * r_n + r_e * r_e < conflict_m * conflict_m:
+                continue
+            w_n, w_e = tracks[m, k, 2] - v_n, tracks[m, k, 3] - v_e
+            w_sq = w_n * w_n + w_e * w_e
+            t = 0.0 if w_sq == 0.0 else max(0.0, -(r_n * w_n + r_e * w_e) / w_sq)
+            if 0.0 < t <= look_ahead_s and math.hypot(r_n + w_n * t, r_e + w_e * t) < conflict_m:
+                count += 1
+    return count
+
+
+@kernel
 def _population_gain(
     north_m: float,
     east_m: float,
@@ -319,20 +295,31 @@ def _population_gain(
     cell_east_m: float,
     buffer: NDArray[np.float64],
     gain_out: NDArray[np.float64],
+    tracks: NDArray[np.float64],
+    tracks_start_s: float,
+    tracks_step_s: float,
+    conflict_m: float,
+    look_ahead_s: float,
+    conflicts_out: NDArray[np.float64],
 ) -> None:
     # Per chromosome (genes[p] is HORIZON x 2): its gain in cell-seconds; -inf for an
     # infeasible one.
     for p in range(genes.shape[0]):
-        n, _, ok, _, _, _ = _sample_path(
+        n, _, ok, _, _, _ = sample_path(
             north_m, east_m, heading_rad, genes[p], radius_m, acceptance_m, step_m, buffer
         )
         if not ok:
             gain_out[p] = -math.inf
+            conflicts_out[p] = 0.0
             continue
         gain_out[p] = _visit_cells(
             buffer, n, start_s, speed_mps, horizon_s, reach_m, planned_s, stamp,
             first_stamp_id + p, north_centres_m, east_centres_m, north_lo_m, east_lo_m,
             cell_north_m, cell_east_m, False,
+        )  # fmt: skip
+        conflicts_out[p] = _conflicts(
+            buffer, n, start_s, speed_mps, tracks, tracks_start_s, tracks_step_s, conflict_m,
+            look_ahead_s,
         )  # fmt: skip
 
 
@@ -365,7 +352,7 @@ def plan_leg(
     size = math.ceil(2.0 * math.pi * radius_m / step_m) + 16
     size += math.ceil((math.dist((start.north_m, start.east_m), waypoint) + radius_m) / step_m)
     out = np.empty((size, 2))
-    n, length_m, ok, end_n, end_e, end_heading = _sample_path(
+    n, length_m, ok, end_n, end_e, end_heading = sample_path(
         start.north_m, start.east_m, start.heading_rad,
         np.array([waypoint], dtype=np.float64), radius_m, acceptance_m, step_m, out,
     )  # fmt: skip
@@ -396,7 +383,7 @@ class AdaptiveSearch:
         self._rng = rng
         self._radius_m = config.turn_radius_m
         self._reach_m = config.detection_range_m
-        self._reach_m = self._reach_m * float(__import__("os").environ.get("X_REACHF", 1.0))
+        self._reach_m = self._reach_m * 1.0
         self._acceptance_m = config.acceptance_radius_m
         self._speed_mps = config.speed_mps
         self._cleared: CellRaster = coverage.blank_raster()
@@ -415,6 +402,9 @@ class AdaptiveSearch:
         self._step_m = MUTATION_STEP_FRACTION * float(np.max(self._high - self._low))
         diagonal_m = float(np.hypot(*(self._high - self._low)))
         self._crossing_s = diagonal_m / self._speed_mps
+        self._track_steps = math.ceil(
+            HORIZON * (diagonal_m + 2.0 * math.pi * self._radius_m) / self._speed_mps / TRACK_STEP_S
+        )
         self._buffer = np.empty(
             (
                 HORIZON
@@ -427,6 +417,7 @@ class AdaptiveSearch:
             )
         )
         self._now_s = 0.0
+        self._horizon: float | None = None
         self._legs: dict[int, deque[Leg]] = {}
         self._released: set[int] = set()
         self._poses: dict[int, Pose] = {}
@@ -489,7 +480,7 @@ class AdaptiveSearch:
                 and v not in self._released
                 and not self._legs.get(v)
             ]
-            first = {v: self._start_pose(v, *self._heading_sample[v][1:]) for v in group[1:]}
+            first = {v: self._entry_pose(v) for v in group[1:]}
             first[vehicle_id] = start
             for _ in range(ROUNDS if len(group) > 1 else 1):
                 for v in group:
@@ -506,7 +497,7 @@ class AdaptiveSearch:
             waypoint,
             self._radius_m,
             self._acceptance_m,
-            start_s=self._plan_end_s(vehicle_id),
+            start_s=self._start_s(vehicle_id, start),
         )
         if leg is None:  # feasible as part of the chromosome, so as a leg alone
             raise RuntimeError(f"vehicle {vehicle_id}: best chromosome is not flyable")
@@ -546,7 +537,7 @@ class AdaptiveSearch:
     def new_area_per_second(self, start: Pose, waypoints: Sequence[tuple[float, float]]) -> float:
         """Ground a path through `waypoints` from `start` newly clears per second of flight
         (neither cleared nor planned by any vehicle), m^2/s; -inf if a leg cannot be flown."""
-        n, length_m, ok, _, _, _ = _sample_path(
+        n, length_m, ok, _, _, _ = sample_path(
             start.north_m, start.east_m, start.heading_rad,
             np.asarray(waypoints, dtype=np.float64).reshape(-1, 2), self._radius_m,
             self._acceptance_m, SAMPLE_STEP_M, self._buffer,
@@ -573,47 +564,71 @@ class AdaptiveSearch:
         if a leg cannot be flown."""
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
         planned_s = self._planned_s(exclude=vehicle_id)
-        return float(self._fitness(start, start_s, genes, planned_s)[0])
+        tracks = self._tracks(exclude=vehicle_id)
+        return float(self._fitness(start, start_s, genes, planned_s, tracks)[1][0])
 
     def horizon_s(self) -> float:
-        """Now plus HORIZON_FACTOR times the time the searching vehicles need to sweep the
-        open ground at N W v, or plus the time to fly across the area if that is longer
-        (so that the last open ground is always worth flying to), seconds."""
-        searching = max(1, len({*self._heading_sample} - self._released))
-        rate_m2ps = searching * 2.0 * self._reach_m * self._speed_mps
-        sweep_s = HORIZON_FACTOR * self._uncleared * self._cell_area_m2 / rate_m2ps
-        return self._now_s + max(
-            sweep_s, float(__import__("os").environ.get("X_CROSS", 1.0)) * self._crossing_s
-        )
+        """The horizon H, seconds of mission time: set to now plus HORIZON_FACTOR times
+        the time the searching vehicles need to sweep the open ground at N W v (or plus
+        the time to fly across the area if that is longer, so that the last open ground
+        is always worth flying to), and kept until it is RENEW_BEFORE_S away, so that a
+        plan is judged alike from one waypoint to the next."""
+        if self._horizon is None or self._now_s >= self._horizon - RENEW_BEFORE_S:
+            searching = max(1, len({*self._heading_sample} - self._released))
+            rate_m2ps = searching * 2.0 * self._reach_m * self._speed_mps
+            sweep_s = HORIZON_FACTOR * self._uncleared * self._cell_area_m2 / rate_m2ps
+            self._horizon = self._now_s + max(sweep_s, self._crossing_s)
+        return self._horizon
 
     # --- internals --------------------------------------------------------------------
 
     def _evolve(self, vehicle_id: int, start: Pose, generations: int) -> None:
         # The vehicle's population, seeded from its last one (or at random) and evolved
-        # against the others' plans; leaves it sorted, with its start and best fitness.
+        # against the others' plans; leaves it sorted, with its start and the best one's
+        # gain.
         open_index = self._open_index(exclude=vehicle_id)
         if open_index.size == 0:
             open_index = self._open_index(exclude=None)
         planned_s = self._planned_s(exclude=vehicle_id)
-        start_s = self._plan_end_s(vehicle_id)
+        tracks = self._tracks(exclude=vehicle_id)
+        start_s = self._start_s(vehicle_id, start)
         genes = self._seed(vehicle_id, start, open_index)
-        fitness = self._fitness(start, start_s, genes, planned_s)
+        fitness, gain = self._fitness(start, start_s, genes, planned_s, tracks)
         order = np.argsort(-fitness, kind="stable")[:POPULATION]
-        genes, fitness = genes[order], fitness[order]
+        genes, fitness, gain = genes[order], fitness[order], gain[order]
         for generation in range(generations):
             children = self._mutate(genes, generation, open_index)
+            child_fitness, child_gain = self._fitness(start, start_s, children, planned_s, tracks)
             genes = np.concatenate([genes, children])
-            fitness = np.concatenate([fitness, self._fitness(start, start_s, children, planned_s)])
+            fitness = np.concatenate([fitness, child_fitness])
+            gain = np.concatenate([gain, child_gain])
             order = np.argsort(-fitness, kind="stable")[:POPULATION]
-            genes, fitness = genes[order], fitness[order]
+            genes, fitness, gain = genes[order], fitness[order], gain[order]
         self._population[vehicle_id] = genes
         self._plan_start[vehicle_id] = start
-        self._best[vehicle_id] = float(fitness[0])
+        self._best[vehicle_id] = float(gain[0])
 
-    def _plan_end_s(self, vehicle_id: int) -> float:
-        # When the vehicle's issued legs are planned to end (now, if they are flown).
+    def _start_s(self, vehicle_id: int, start: Pose) -> float:
+        # When a plan from `start` begins: as the vehicle's issued legs end, or (none left
+        # to fly) once it has flown straight from where it was last seen to `start`.
         legs = self._legs.get(vehicle_id)
-        return max(self._now_s, legs[-1].end_s(self._speed_mps)) if legs else self._now_s
+        if legs:
+            return max(self._now_s, legs[-1].end_s(self._speed_mps))
+        seen = self._heading_sample.get(vehicle_id)
+        if seen is None:
+            return self._now_s
+        return self._now_s + math.dist(seen[1:], (start.north_m, start.east_m)) / self._speed_mps
+
+    def _entry_pose(self, vehicle_id: int) -> Pose:
+        # Where a teammate not yet planned for will start its plan: where the swarm core
+        # sends it into the area if it is outside, else where it is.
+        position = self._heading_sample[vehicle_id][1:]
+        config = self._config
+        if not config.area.contains(*position):
+            position = migration_point(
+                config.area, config.vehicle_ids, self._acceptance_m, vehicle_id, position
+            )
+        return self._start_pose(vehicle_id, *position)
 
     def _planned_s(self, exclude: int | None) -> NDArray[np.float64]:
         # Per cell, the earliest time a plan searches it: 0 where cleared, inf where no
@@ -627,13 +642,54 @@ class AdaptiveSearch:
             if vehicle_id == exclude:
                 continue
             start = self._plan_start[vehicle_id]
-            n, _, ok, _, _, _ = _sample_path(
+            n, _, ok, _, _, _ = sample_path(
                 start.north_m, start.east_m, start.heading_rad, population[0], self._radius_m,
                 self._acceptance_m, SAMPLE_STEP_M, self._buffer,
             )  # fmt: skip
             if ok:
-                self._paint(self._buffer, n, self._plan_end_s(vehicle_id), planned_s)
+                self._paint(self._buffer, n, self._start_s(vehicle_id, start), planned_s)
         return planned_s
+
+    def _tracks(self, exclude: int) -> NDArray[np.float64]:
+        # Where every other vehicle's issued legs and plan put it (north, east, velocity
+        # north, east) every TRACK_STEP_S from now; rows are vehicles, far away before
+        # and after its plan.
+        grid_s = self._now_s + TRACK_STEP_S * np.arange(self._track_steps)
+        tracks = []
+        for vehicle_id in sorted({*self._legs, *self._population} - {exclude}):
+            pieces = [(leg.samples, leg.start_s) for leg in self._legs.get(vehicle_id, ())]
+            population = self._population.get(vehicle_id)
+            if population is not None:
+                start = self._plan_start[vehicle_id]
+                n, _, ok, _, _, _ = sample_path(
+                    start.north_m, start.east_m, start.heading_rad, population[0],
+                    self._radius_m, self._acceptance_m, SAMPLE_STEP_M, self._buffer,
+                )  # fmt: skip
+                if ok:
+                    pieces.append((self._buffer[:n].copy(), self._start_s(vehicle_id, start)))
+            times, points = [], []
+            for samples, start_s in pieces:
+                if samples.shape[0] < 2:
+                    continue
+                chords_m = np.hypot(*np.diff(samples, axis=0).T)
+                times.append(
+                    start_s + np.concatenate([[0.0], np.cumsum(chords_m)]) / self._speed_mps
+                )
+                points.append(samples)
+            if not times:
+                continue
+            t_s, xy = np.concatenate(times), np.concatenate(points)
+            order = np.argsort(t_s, kind="stable")
+            t_s, xy = t_s[order], xy[order]
+            track = np.empty((grid_s.size, 4))
+            track[:, 0] = np.interp(grid_s, t_s, xy[:, 0])
+            track[:, 1] = np.interp(grid_s, t_s, xy[:, 1])
+            track[:, 2:] = np.gradient(track[:, :2], TRACK_STEP_S, axis=0)
+            track[(grid_s < t_s[0]) | (grid_s > t_s[-1])] = (FAR_M, FAR_M, 0.0, 0.0)
+            tracks.append(track)
+        if not tracks:
+            return np.full((1, 1, 4), FAR_M)
+        return np.stack(tracks)
 
     def _paint(
         self, samples: NDArray[np.float64], n: int, start_s: float, planned_s: NDArray[np.float64]
@@ -663,10 +719,13 @@ class AdaptiveSearch:
         pose = self._poses.get(vehicle_id)
         if pose is not None and math.hypot(pose.north_m - north_m, pose.east_m - east_m) < 1.0:
             return pose
-        if pose is None:
-            from_n, from_e = 2.0 * north_m - self._centre[0], 2.0 * east_m - self._centre[1]
-        else:
+        seen = self._heading_sample.get(vehicle_id)
+        if pose is not None:
             from_n, from_e = pose.north_m, pose.east_m
+        elif seen is not None and math.dist(seen[1:], (north_m, east_m)) >= 1.0:
+            from_n, from_e = seen[1:]
+        else:  # where nothing says otherwise, vehicles start heading for the area's centre
+            from_n, from_e = 2.0 * north_m - self._centre[0], 2.0 * east_m - self._centre[1]
         return Pose(north_m, east_m, math.atan2(east_m - from_e, north_m - from_n))
 
     def _random_cells(self, open_index: NDArray[np.intp], count: int) -> NDArray[np.float64]:
@@ -713,9 +772,13 @@ class AdaptiveSearch:
         start_s: float,
         genes: NDArray[np.float64],
         planned_s: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
+        tracks: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        # Per chromosome: the fitness (the gain, m^2 s, less the conflicts' cost; -inf if
+        # infeasible) and the gain alone.
         count = genes.shape[0]
         gain = np.empty(count)
+        conflicts = np.empty(count)
         layout = self._layout
         _population_gain(
             start.north_m, start.east_m, start.heading_rad, start_s,
@@ -723,7 +786,10 @@ class AdaptiveSearch:
             self._speed_mps, self.horizon_s(), self._reach_m, planned_s, self._stamp,
             self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
-            self._buffer, gain,
+            self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, CONFLICT_M,
+            LOOK_AHEAD_S,
+            conflicts,
         )  # fmt: skip
         self._stamp_id += count
-        return gain * self._cell_area_m2
+        gain *= self._cell_area_m2
+        return gain - CONFLICT_COST * conflicts, gain

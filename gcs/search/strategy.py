@@ -43,6 +43,7 @@ from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.conflicts import ConflictProbe
 from gcs.search.coverage import Coverage, TabooList
+from gcs.search.entry import migration_point
 from gcs.search.estimator import max_fitness_slope_per_m
 from gcs.search.paper import TabooEvolutionarySearch
 from gcs.search.pattern import PositionObserver, SearchPattern
@@ -76,8 +77,6 @@ DETOUR = "detour"
 # Zero readings this recent seed a new target's constraints: about 100 s of a
 # four-vehicle fleet at 5 Hz, enough to hold the detecting vehicle's approach.
 _RECENT_READINGS = 2000
-# Angle between neighbouring vehicles' approaches to the area in migration, rad.
-_MIGRATION_FAN_RAD = math.radians(10.0)
 
 
 @dataclass
@@ -732,39 +731,10 @@ class SwarmSearch:
         return self._generate(vehicle_id, now_s)
 
     def _migration_point(self, vehicle_id: int, start: tuple[float, float]) -> tuple[float, float]:
-        """Where a vehicle enters the area: one acceptance radius inside (so reaching it
-        means being in the area), the fleet's approaches fanned out.
-
-        The nearest point of the area is one point for every vehicle coming from a
-        corner; instead the k-th vehicle (in id order) of n heads
-        ``(k - (n - 1) / 2)`` times :data:`_MIGRATION_FAN_RAD` right of the area's
-        centre, to where that ray enters the area. Vehicles abreast in id order, as a
-        swarm starts, fan out instead of converging.
-        """
-        area = self._config.area
-        inset_m = self._config.acceptance_radius_m
-        ids = sorted(self._config.vehicle_ids)
-        centre_n, centre_e = 0.5 * sum(area.north_m), 0.5 * sum(area.east_m)
-        heading = (
-            math.atan2(centre_e - start[1], centre_n - start[0])
-            + (ids.index(vehicle_id) - 0.5 * (len(ids) - 1)) * _MIGRATION_FAN_RAD
+        config = self._config
+        return migration_point(
+            config.area, config.vehicle_ids, config.acceptance_radius_m, vehicle_id, start
         )
-        d_n, d_e = math.cos(heading), math.sin(heading)
-        # Where the ray first enters the area shrunk by the inset (slab method), if
-        # it does; else the nearest point of that area.
-        low_n, low_e = area.nearest_inside(-math.inf, -math.inf, inset_m)
-        high_n, high_e = area.nearest_inside(math.inf, math.inf, inset_m)
-        enter, leave = 0.0, math.inf
-        for p, d, lo, hi in ((start[0], d_n, low_n, high_n), (start[1], d_e, low_e, high_e)):
-            if d == 0.0:
-                if not lo <= p <= hi:
-                    return area.nearest_inside(*start, inset_m)
-                continue
-            t1, t2 = (lo - p) / d, (hi - p) / d
-            enter, leave = max(enter, min(t1, t2)), min(leave, max(t1, t2))
-        if enter > leave:
-            return area.nearest_inside(*start, inset_m)
-        return area.nearest_inside(start[0] + enter * d_n, start[1] + enter * d_e, inset_m)
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
         track = self._active
