@@ -142,42 +142,6 @@ class Leg:
 
 
 @kernel
-def _count_new(
-    samples: NDArray[np.float64],
-    n_samples: int,
-    reach_m: float,
-    worth: NDArray[np.float64],
-    stamp: NDArray[np.int64],
-    stamp_id: int,
-    north_centres_m: NDArray[np.float64],
-    east_centres_m: NDArray[np.float64],
-    north_lo_m: float,
-    east_lo_m: float,
-    cell_north_m: float,
-    cell_east_m: float,
-) -> float:
-    # Sum of `worth` over the cells whose centre is within `reach_m` of some sample, each
-    # counted once (`stamp` marks the cells this call has seen with `stamp_id`).
-    rows, cols = worth.shape
-    r2 = reach_m * reach_m
-    count = 0.0
-    for s in range(n_samples):
-        p_n, p_e = samples[s, 0], samples[s, 1]
-        first_row = max(math.floor((p_n - reach_m - north_lo_m) / cell_north_m), 0)
-        last_row = min(math.ceil((p_n + reach_m - north_lo_m) / cell_north_m) + 1, rows)
-        first_col = max(math.floor((p_e - reach_m - east_lo_m) / cell_east_m), 0)
-        last_col = min(math.ceil((p_e + reach_m - east_lo_m) / cell_east_m) + 1, cols)
-        for i in range(first_row, last_row):
-            dn = north_centres_m[i] - p_n
-            for j in range(first_col, last_col):
-                de = east_centres_m[j] - p_e
-                if dn * dn + de * de <= r2 and stamp[i, j] != stamp_id:
-                    stamp[i, j] = stamp_id
-                    count += worth[i, j]
-    return count
-
-
-@kernel
 def _visit_cells(
     samples: NDArray[np.float64],
     n_samples: int,
@@ -544,28 +508,37 @@ class AdaptiveSearch:
         )  # fmt: skip
         if not ok:
             return -math.inf
-        open_cells = np.isinf(self._planned_s(exclude=None)).astype(np.float64)
-        layout = self._layout
-        self._stamp_id += 1
-        cells = _count_new(
-            self._buffer, n, self._reach_m, open_cells, self._stamp, self._stamp_id,
-            layout.north_centres_m, layout.east_centres_m, layout.north_lo_m,
-            layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
-        )  # fmt: skip
+        reached_s = np.full(self._cleared.counts.shape, math.inf)
+        self._paint(self._buffer, n, 0.0, reached_s)
+        cells = np.count_nonzero(np.isfinite(reached_s) & np.isinf(self._planned_s(exclude=None)))
         seconds = max(length_m, SAMPLE_STEP_M) / self._speed_mps
         return float(cells * self._cell_area_m2 / seconds)
 
     def seconds_saved(
         self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
     ) -> float:
-        """The fitness of a plan for `vehicle_id` through `waypoints` from `start` at
+        """The gain of a plan for `vehicle_id` through `waypoints` from `start` at
         `start_s`: the square-metre seconds by which it searches ground sooner than
         teammates' plans and the vehicle's own issued legs do, within the horizon; -inf
         if a leg cannot be flown."""
+        return self._judge(vehicle_id, start, start_s, waypoints)[1]
+
+    def conflicts(
+        self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
+    ) -> int:
+        """How many of the path's samples the swarm core's conflict probe would call a
+        conflict with a teammate's plan (each costs CONFLICT_COST in the fitness)."""
+        fitness, gain = self._judge(vehicle_id, start, start_s, waypoints)
+        return 0 if fitness == gain else round((gain - fitness) / CONFLICT_COST)
+
+    def _judge(
+        self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
+    ) -> tuple[float, float]:
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
         planned_s = self._planned_s(exclude=vehicle_id)
         tracks = self._tracks(exclude=vehicle_id)
-        return float(self._fitness(start, start_s, genes, planned_s, tracks)[1][0])
+        fitness, gain = self._fitness(start, start_s, genes, planned_s, tracks)
+        return float(fitness[0]), float(gain[0])
 
     def horizon_s(self) -> float:
         """The horizon H, seconds of mission time: set to now plus HORIZON_FACTOR times

@@ -153,15 +153,22 @@ def test_ground_a_reading_has_cleared_is_not_gained_again() -> None:
     assert rate == pytest.approx(1000.0 * 1500.0 / SECONDS, rel=0.05)
 
 
-def test_a_teammates_planned_leg_counts_as_searched_until_its_plan_is_dropped() -> None:
+def teammate_with_a_plan() -> tuple[AdaptiveSearch, AdaptiveSearch, Leg]:
+    """A search in which vehicle 2 has planned from south of the area, the same search
+    without that plan, and vehicle 2's first leg."""
     pattern = search()
     fresh = search()
     teammate = Pose(-300.0, 500.0, math.radians(45.0))
     place(pattern, 2, teammate)
     place(fresh, 2, teammate)
-    point = pattern.next_point(2, teammate.north_m, teammate.east_m)
-    assert point is not None
+    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
     (leg,) = pattern.legs(2)
+    return pattern, fresh, leg
+
+
+def test_a_teammates_planned_leg_counts_as_searched_until_its_plan_is_dropped() -> None:
+    pattern, fresh, leg = teammate_with_a_plan()
+    point = leg.waypoint
     before = fresh.new_area_per_second(leg.start, [leg.waypoint])
     assert before > 0.5 * 2.0 * DETECTION_M * 42.08  # mostly new ground
     # Flying the teammate's leg again gains nothing, nor does most of any leg along it.
@@ -221,13 +228,7 @@ def test_a_straight_leg_saves_the_seconds_each_square_metre_is_searched_before_t
 
 
 def test_a_teammates_plan_counts_as_searched_at_the_time_it_is_planned_to_be() -> None:
-    pattern = search()
-    fresh = search()
-    teammate = Pose(-300.0, 500.0, math.radians(45.0))
-    place(pattern, 2, teammate)
-    place(fresh, 2, teammate)
-    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
-    (leg,) = pattern.legs(2)
+    pattern, fresh, leg = teammate_with_a_plan()
     plan = pattern.plan(2)
     assert plan is not None
     path = [leg.waypoint, *map(tuple, plan)]
@@ -242,3 +243,19 @@ def test_a_teammates_plan_counts_as_searched_at_the_time_it_is_planned_to_be() -
     assert sooner == pytest.approx(10.0 * searched_m2, rel=0.05)
     pattern.release(2, [leg.waypoint], None)
     assert pattern.seconds_saved(1, leg.start, leg.start_s, path) == alone
+
+
+def test_a_path_meeting_a_teammates_plan_head_on_is_a_conflict_and_one_far_off_is_not() -> None:
+    pattern = search()
+    teammate = Pose(-300.0, 500.0, math.radians(45.0))
+    place(pattern, 2, teammate)
+    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
+    (leg,) = pattern.legs(2)
+    # Vehicle 1 flies the teammate's first leg backwards, from its far end, at the time
+    # the teammate starts it: they meet head on halfway, in the probe's look-ahead.
+    back = Pose(leg.end.north_m, leg.end.east_m, leg.end.heading_rad + math.pi)
+    towards = (teammate.north_m, teammate.east_m)
+    assert pattern.conflicts(1, back, leg.start_s, [towards]) > 0
+    # The same path 3 km off to the side at the same time comes nowhere near.
+    aside = Pose(back.north_m, back.east_m + 3000.0, back.heading_rad)
+    assert pattern.conflicts(1, aside, leg.start_s, [(towards[0], towards[1] + 3000.0)]) == 0
