@@ -108,8 +108,8 @@ CONFLICT_COST = 1e9
 TRACK_STEP_S = 1.0
 #: Where a track is when its vehicle has no plan then, metres (no vehicle is near).
 FAR_M = 1e9
-#: The horizon is renewed once it is this near, seconds.
-RENEW_BEFORE_S = 30.0
+#: A leg not flown this long after it was planned to end is dropped, seconds.
+OVERDUE_S = 60.0
 #: Least interval between the two positions a heading is estimated from, seconds.
 HEADING_SAMPLE_S = 1.0
 
@@ -222,7 +222,7 @@ def _conflicts(
         v_e = speed_mps * (samples[s + 1, 1] - p_e) / step_m
         k = round((start_s + flown_m / speed_mps - tracks_start_s) / tracks_step_s)
         if k < 0 or k >= tracks.shape[1]:
-            continue
+            break
         for m in range(tracks.shape[0]):
             r_n, r_e = tracks[m, k, 0] - p_n, tracks[m, k, 1] - p_e
             if r_n * r_n + r_e * r_e < conflict_m * conflict_m:
@@ -415,6 +415,10 @@ class AdaptiveSearch:
         legs = self._legs.get(vehicle_id)
         if not legs:
             return
+        # A leg long overdue was not flown (its waypoint dropped as out of reach, the plan
+        # flown otherwise): its ground is no longer anyone's.
+        while legs and now_s > legs[0].end_s(self._speed_mps) + OVERDUE_S:
+            legs.popleft()
         reached = [
             k
             for k, leg in enumerate(legs)
@@ -450,6 +454,10 @@ class AdaptiveSearch:
                 for v in group:
                     self._evolve(v, first[v], GENERATIONS)
         else:
+            self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
+        if not self._best[vehicle_id] > 0.0:
+            # Nothing open within reach before the horizon: look beyond it.
+            self._horizon = None
             self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
         genes, fitness = self._population[vehicle_id], self._best[vehicle_id]
         if not fitness > 0.0:
@@ -540,17 +548,21 @@ class AdaptiveSearch:
         fitness, gain = self._fitness(start, start_s, genes, planned_s, tracks)
         return float(fitness[0]), float(gain[0])
 
-    def horizon_s(self) -> float:
-        """The horizon H, seconds of mission time: set to now plus HORIZON_FACTOR times
-        the time the searching vehicles need to sweep the open ground at N W v (or plus
-        the time to fly across the area if that is longer, so that the last open ground
-        is always worth flying to), and kept until it is RENEW_BEFORE_S away, so that a
-        plan is judged alike from one waypoint to the next."""
-        if self._horizon is None or self._now_s >= self._horizon - RENEW_BEFORE_S:
+    def horizon_s(self, start_s: float | None = None) -> float:
+        """The horizon H, seconds of mission time.
+
+        It is set to a plan's start (`start_s`, or now) plus HORIZON_FACTOR times the
+        time the searching vehicles need to sweep the open ground at N W v, or plus the
+        time to fly across the area if that is longer (so that the farthest open ground
+        is worth flying to), and kept, so that a plan is judged alike from one waypoint
+        to the next, until a plan starts within half that crossing time of it.
+        """
+        base_s = self._now_s if start_s is None else max(self._now_s, start_s)
+        if self._horizon is None or base_s >= self._horizon - 0.5 * self._crossing_s:
             searching = max(1, len({*self._heading_sample} - self._released))
             rate_m2ps = searching * 2.0 * self._reach_m * self._speed_mps
             sweep_s = HORIZON_FACTOR * self._uncleared * self._cell_area_m2 / rate_m2ps
-            self._horizon = self._now_s + max(sweep_s, self._crossing_s)
+            self._horizon = base_s + max(sweep_s, self._crossing_s)
         return self._horizon
 
     # --- internals --------------------------------------------------------------------
@@ -756,7 +768,7 @@ class AdaptiveSearch:
         _population_gain(
             start.north_m, start.east_m, start.heading_rad, start_s,
             np.ascontiguousarray(genes), self._radius_m, self._acceptance_m, SAMPLE_STEP_M,
-            self._speed_mps, self.horizon_s(), self._reach_m, planned_s, self._stamp,
+            self._speed_mps, self.horizon_s(start_s), self._reach_m, planned_s, self._stamp,
             self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
             self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, CONFLICT_M,
