@@ -82,6 +82,10 @@ POPULATION = 24
 GENERATIONS = 40
 #: Rounds of cooperative coevolution when the search starts.
 ROUNDS = 4
+#: Coevolutions from fresh populations when the search starts; the best is kept (a
+#: coevolution's result varies with its random start more than it gains from more
+#: rounds).
+ATTEMPTS = 3
 #: Rounds of mutation and selection when a vehicle needs its next point.
 REPLAN_GENERATIONS = 12
 #: Path samples this far apart, metres: two cells of the raster; a disk of the detection
@@ -450,9 +454,7 @@ class AdaptiveSearch:
             ]
             first = {v: self._entry_pose(v) for v in group[1:]}
             first[vehicle_id] = start
-            for _ in range(ROUNDS if len(group) > 1 else 1):
-                for v in group:
-                    self._evolve(v, first[v], GENERATIONS)
+            self._coevolve(first)
         else:
             self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
         if not self._best[vehicle_id] > 0.0:
@@ -566,6 +568,28 @@ class AdaptiveSearch:
         return self._horizon
 
     # --- internals --------------------------------------------------------------------
+
+    def _coevolve(self, starts: dict[int, Pose]) -> None:
+        # The group's plans from `starts`, evolved together (ROUNDS rounds, each vehicle
+        # in turn against the others' best), ATTEMPTS times from fresh populations; the
+        # attempt whose plans together save the most seconds is kept.
+        kept: dict[int, tuple[NDArray[np.float64], Pose, float]] = {}
+        kept_score = -math.inf
+        for _ in range(ATTEMPTS if len(starts) > 1 else 1):
+            for v in starts:
+                self._population.pop(v, None)
+            for _ in range(ROUNDS if len(starts) > 1 else 1):
+                for v, start in starts.items():
+                    self._evolve(v, start, GENERATIONS)
+            planned_s = self._planned_s(exclude=None)
+            score = float(np.sum(np.maximum(self.horizon_s() - planned_s, 0.0)))
+            if score > kept_score:
+                kept_score = score
+                kept = {
+                    v: (self._population[v], self._plan_start[v], self._best[v]) for v in starts
+                }
+        for v, (population, start, best) in kept.items():
+            self._population[v], self._plan_start[v], self._best[v] = population, start, best
 
     def _evolve(self, vehicle_id: int, start: Pose, generations: int) -> None:
         # The vehicle's population, seeded from its last one (or at random) and evolved
