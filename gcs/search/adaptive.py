@@ -7,16 +7,12 @@ much sooner the ground it searches is searched, along the path the vehicle reall
 through those waypoints:
 
 - **The path** is what the vehicle's line-of-sight guidance flies with its turn-rate
-  limit: from the pose (position and heading) it turns toward the side the waypoint lies
-  on, on a circle of the turning radius, until the waypoint is dead ahead, then flies
-  straight (a Dubins path to a point with a free final heading: an arc and its tangent).
-  The leg ends where the vehicle switches to the next waypoint, one acceptance radius
-  short of this one, with the tangent's heading, and the next leg starts there. The
-  turning radius is ``speed / turn-rate limit`` (601 m for the Puma) times the guidance's
+  limit (:mod:`geometry.dubins`: a turn toward the waypoint, then the tangent) on the
+  turning radius ``speed / turn-rate limit`` (601 m for the Puma) times the guidance's
   margin for the heading filter's lag (1.2: 721 m), so a planned turn is never tighter
-  than the vehicle can fly. A waypoint inside the turning circle on its side (the
-  guidance would first fly straight past it), or nearer the tangent point than the
-  acceptance radius, makes the chromosome infeasible.
+  than the vehicle can fly. A waypoint the guidance cannot turn onto makes the
+  chromosome infeasible. A teammate outside the area is planned from the point where
+  the swarm core sends it in (:mod:`gcs.search.entry`).
 - **Searched ground** is kept for where a target's *centre* can still be, on the cells
   of the coverage raster (:mod:`gcs.search.coverage`, 50 m for the paper's sensor): a
   cell is cleared once its centre lies within the detection range ``scan radius +
@@ -27,8 +23,9 @@ through those waypoints:
   every vehicle's issued legs not yet flown and its best chromosome after them are
   painted on a raster of the earliest planned time per cell (flown at cruise speed from
   when each leg starts). A leg is taken off once its waypoint is reached (the readings
-  have cleared its ground by then) or the plan is dropped (a role change, a lost
-  vehicle).
+  have cleared its ground by then), once it is :data:`OVERDUE_S` past its planned end
+  (its waypoint was dropped or flown otherwise) or when the plan is dropped (a role
+  change, a lost vehicle).
 - **The fitness** of a chromosome is the sum, over the cells its path first comes
   within the detection range of at time t before the horizon H, of
   ``min(planned time, H) - t`` (a cleared cell's planned time is 0), times the cell
@@ -37,20 +34,27 @@ through those waypoints:
   is the expected first-detection time the path saves, which is what the campaign
   measures; the plain "new ground per second" a greedy planner maximises leaves strips
   along the edges that cost a long way back (the tail of the previous design, P90
-  2.5 x the bound's). H is now plus :data:`HORIZON_FACTOR` times the time the searching
-  vehicles need to sweep the ground still open: ground a plan cannot reach before H is
-  left to later choices, so a plan does not trade its early ground for a far corner.
+  2.5 x the bound's). H (:meth:`AdaptiveSearch.horizon_s`) is a plan's start plus
+  :data:`HORIZON_FACTOR` times the time the searching vehicles need to sweep the ground
+  still open, or plus the time to fly across the area if that is longer; it is kept
+  from one choice to the next until plans start near it.
+- **Conflicts** cost :data:`CONFLICT_COST` per sample, more than any gain: a sample the
+  swarm core's conflict probe (:mod:`gcs.search.conflicts`) would call a conflict with a
+  teammate's plan, both flown straight on from there, since the probe's detours take
+  both vehicles off their plans.
 
 When the search starts the searching vehicles' plans are evolved together
 (:data:`ROUNDS` rounds of cooperative coevolution: each vehicle's population in turn,
 the others' best plans counted as searched), so no vehicle takes ground a teammate
-reaches sooner. Each time a vehicle needs a point its population (shifted by the
-waypoint issued last, a random open cell appended) is evolved again for
+reaches sooner; this is done :data:`ATTEMPTS` times from fresh populations and the plans
+that together save the most are kept. Each time a vehicle needs a point its population
+(shifted by the waypoint issued last, a random open cell appended) is evolved again for
 :data:`REPLAN_GENERATIONS` rounds against its teammates' current plans (a receding
-horizon): mutation (each gene moved by a Gaussian step that shrinks round by round, or
-the chromosome's waypoint dropped and a random open cell appended) and elitist selection
-keep the best :data:`POPULATION`; the best chromosome's first waypoint is flown. The
-gains of a whole generation are computed in one compiled call.
+horizon; if nothing is gained before H, once more beyond it): mutation (each gene moved
+by a Gaussian step that shrinks round by round, or the chromosome's waypoint dropped and
+a random open cell appended) and elitist selection keep the best :data:`POPULATION`; the
+best chromosome's first waypoint is flown. The gains of a whole generation are computed
+in one compiled call.
 
 The pattern is exhausted once no cell is left where a target's centre could be; the
 swarm core then sweeps the ground the sensor has not yet seen (the area's edges).
