@@ -274,8 +274,8 @@ def _population_gain(
     look_ahead_s: float,
     conflicts_out: NDArray[np.float64],
 ) -> None:
-    # Per chromosome (genes[p] is HORIZON x 2): its gain in cell-seconds; -inf for an
-    # infeasible one.
+    # Per chromosome (genes[p] is HORIZON x 2): its gain in cell-seconds (-inf for an
+    # infeasible one) and how many of its samples are in conflict.
     for p in range(genes.shape[0]):
         n, _, ok, _, _, _ = sample_path(
             north_m, east_m, heading_rad, genes[p], radius_m, acceptance_m, step_m, buffer
@@ -355,7 +355,6 @@ class AdaptiveSearch:
         self._rng = rng
         self._radius_m = config.turn_radius_m
         self._reach_m = config.detection_range_m
-        self._reach_m = self._reach_m * 1.0
         self._acceptance_m = config.acceptance_radius_m
         self._speed_mps = config.speed_mps
         self._cleared: CellRaster = coverage.blank_raster()
@@ -443,7 +442,7 @@ class AdaptiveSearch:
     ) -> tuple[float, float] | None:
         """The first waypoint of the vehicle's best evolved plan, or None when no ground is
         left that a flyable path can reach."""
-        open_index = self._open_index(exclude=None)
+        open_index = self._open_index()
         if open_index.size == 0:
             return None
         start = self._start_pose(vehicle_id, from_north_m, from_east_m)
@@ -523,7 +522,7 @@ class AdaptiveSearch:
         if not ok:
             return -math.inf
         reached_s = np.full(self._cleared.counts.shape, math.inf)
-        self._paint(self._buffer, n, 0.0, reached_s)
+        self._paint(self._buffer[:n], 0.0, reached_s)
         cells = np.count_nonzero(np.isfinite(reached_s) & np.isinf(self._planned_s(exclude=None)))
         seconds = max(length_m, SAMPLE_STEP_M) / self._speed_mps
         return float(cells * self._cell_area_m2 / seconds)
@@ -535,24 +534,24 @@ class AdaptiveSearch:
         `start_s`: the square-metre seconds by which it searches ground sooner than
         teammates' plans and the vehicle's own issued legs do, within the horizon; -inf
         if a leg cannot be flown."""
-        return self._judge(vehicle_id, start, start_s, waypoints)[1]
+        return float(self._judge(vehicle_id, start, start_s, waypoints)[0])
 
     def conflicts(
         self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
     ) -> int:
         """How many of the path's samples the swarm core's conflict probe would call a
         conflict with a teammate's plan (each costs CONFLICT_COST in the fitness)."""
-        fitness, gain = self._judge(vehicle_id, start, start_s, waypoints)
-        return 0 if fitness == gain else round((gain - fitness) / CONFLICT_COST)
+        return int(self._judge(vehicle_id, start, start_s, waypoints)[1])
 
     def _judge(
         self, vehicle_id: int, start: Pose, start_s: float, waypoints: Sequence[tuple[float, float]]
     ) -> tuple[float, float]:
+        # The gain and the conflicts of one plan for `vehicle_id`.
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
         planned_s = self._planned_s(exclude=vehicle_id)
         tracks = self._tracks(exclude=vehicle_id)
-        fitness, gain = self._fitness(start, start_s, genes, planned_s, tracks)
-        return float(fitness[0]), float(gain[0])
+        gain, conflicts = self._fitness(start, start_s, genes, planned_s, tracks)
+        return float(gain[0]), float(conflicts[0])
 
     def horizon_s(self, start_s: float | None = None) -> float:
         """The horizon H, seconds of mission time.
@@ -599,24 +598,26 @@ class AdaptiveSearch:
         # The vehicle's population, seeded from its last one (or at random) and evolved
         # against the others' plans; leaves it sorted, with its start and the best one's
         # gain.
-        open_index = self._open_index(exclude=vehicle_id)
-        if open_index.size == 0:
-            open_index = self._open_index(exclude=None)
         planned_s = self._planned_s(exclude=vehicle_id)
+        # Random genes go to cells no one else plans for, or any open cell if none is left.
+        open_index = np.flatnonzero(np.isinf(planned_s))
+        if open_index.size == 0:
+            open_index = self._open_index()
         tracks = self._tracks(exclude=vehicle_id)
         start_s = self._start_s(vehicle_id, start)
         genes = self._seed(vehicle_id, start, open_index)
-        fitness, gain = self._fitness(start, start_s, genes, planned_s, tracks)
-        order = np.argsort(-fitness, kind="stable")[:POPULATION]
-        genes, fitness, gain = genes[order], fitness[order], gain[order]
-        for generation in range(generations):
+        gain, conflicts = self._fitness(start, start_s, genes, planned_s, tracks)
+        for generation in range(generations + 1):
+            # Selection ranks the gain less the conflicts' cost.
+            order = np.argsort(-(gain - CONFLICT_COST * conflicts), kind="stable")[:POPULATION]
+            genes, gain, conflicts = genes[order], gain[order], conflicts[order]
+            if generation == generations:
+                break
             children = self._mutate(genes, generation, open_index)
-            child_fitness, child_gain = self._fitness(start, start_s, children, planned_s, tracks)
+            child_gain, child_conflicts = self._fitness(start, start_s, children, planned_s, tracks)
             genes = np.concatenate([genes, children])
-            fitness = np.concatenate([fitness, child_fitness])
             gain = np.concatenate([gain, child_gain])
-            order = np.argsort(-fitness, kind="stable")[:POPULATION]
-            genes, fitness, gain = genes[order], fitness[order], gain[order]
+            conflicts = np.concatenate([conflicts, child_conflicts])
         self._population[vehicle_id] = genes
         self._plan_start[vehicle_id] = start
         self._best[vehicle_id] = float(gain[0])
@@ -643,24 +644,31 @@ class AdaptiveSearch:
             )
         return self._start_pose(vehicle_id, *position)
 
+    def _plan_path(self, vehicle_id: int) -> tuple[NDArray[np.float64], float] | None:
+        # The samples of the vehicle's best plan after its issued legs and when it starts,
+        # None without a (flyable) plan.
+        population = self._population.get(vehicle_id)
+        if population is None:
+            return None
+        start = self._plan_start[vehicle_id]
+        n, _, ok, _, _, _ = sample_path(
+            start.north_m, start.east_m, start.heading_rad, population[0], self._radius_m,
+            self._acceptance_m, SAMPLE_STEP_M, self._buffer,
+        )  # fmt: skip
+        return (self._buffer[:n].copy(), self._start_s(vehicle_id, start)) if ok else None
+
     def _planned_s(self, exclude: int | None) -> NDArray[np.float64]:
         # Per cell, the earliest time a plan searches it: 0 where cleared, inf where no
-        # plan reaches. Every
-        # vehicle's issued legs count, and every plan but the excluded vehicle's.
+        # plan reaches. Every vehicle's issued legs count, and every plan but the excluded
+        # vehicle's.
         planned_s = np.where(self._cleared.counts > 0, 0.0, math.inf)
         for legs in self._legs.values():
             for leg in legs:
-                self._paint(leg.samples, leg.samples.shape[0], leg.start_s, planned_s)
-        for vehicle_id, population in self._population.items():
-            if vehicle_id == exclude:
-                continue
-            start = self._plan_start[vehicle_id]
-            n, _, ok, _, _, _ = sample_path(
-                start.north_m, start.east_m, start.heading_rad, population[0], self._radius_m,
-                self._acceptance_m, SAMPLE_STEP_M, self._buffer,
-            )  # fmt: skip
-            if ok:
-                self._paint(self._buffer, n, self._start_s(vehicle_id, start), planned_s)
+                self._paint(leg.samples, leg.start_s, planned_s)
+        for vehicle_id in sorted(self._population.keys() - {exclude}):
+            path = self._plan_path(vehicle_id)
+            if path is not None:
+                self._paint(*path, planned_s)
         return planned_s
 
     def _tracks(self, exclude: int) -> NDArray[np.float64]:
@@ -671,15 +679,9 @@ class AdaptiveSearch:
         tracks = []
         for vehicle_id in sorted({*self._legs, *self._population} - {exclude}):
             pieces = [(leg.samples, leg.start_s) for leg in self._legs.get(vehicle_id, ())]
-            population = self._population.get(vehicle_id)
-            if population is not None:
-                start = self._plan_start[vehicle_id]
-                n, _, ok, _, _, _ = sample_path(
-                    start.north_m, start.east_m, start.heading_rad, population[0],
-                    self._radius_m, self._acceptance_m, SAMPLE_STEP_M, self._buffer,
-                )  # fmt: skip
-                if ok:
-                    pieces.append((self._buffer[:n].copy(), self._start_s(vehicle_id, start)))
+            path = self._plan_path(vehicle_id)
+            if path is not None:
+                pieces.append(path)
             times, points = [], []
             for samples, start_s in pieces:
                 if samples.shape[0] < 2:
@@ -705,22 +707,19 @@ class AdaptiveSearch:
         return np.stack(tracks)
 
     def _paint(
-        self, samples: NDArray[np.float64], n: int, start_s: float, planned_s: NDArray[np.float64]
+        self, samples: NDArray[np.float64], start_s: float, planned_s: NDArray[np.float64]
     ) -> None:
         layout = self._layout
         self._stamp_id += 1
         _visit_cells(
-            samples, n, start_s, self._speed_mps, math.inf, self._reach_m, planned_s,
+            samples, samples.shape[0], start_s, self._speed_mps, math.inf, self._reach_m, planned_s,
             self._stamp, self._stamp_id, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m, True,
         )  # fmt: skip
 
-    def _open_index(self, exclude: int | None) -> NDArray[np.intp]:
-        # Cells not cleared and (with `exclude`) planned by no one else: where random
-        # genes go.
-        if exclude is None:
-            return np.flatnonzero(self._cleared.counts == 0)
-        return np.flatnonzero(np.isinf(self._planned_s(exclude)))
+    def _open_index(self) -> NDArray[np.intp]:
+        # The cells not cleared.
+        return np.flatnonzero(self._cleared.counts == 0)
 
     def _start_pose(self, vehicle_id: int, north_m: float, east_m: float) -> Pose:
         # The end pose of the vehicle's last issued leg if the plan ends there; its pose
@@ -787,8 +786,8 @@ class AdaptiveSearch:
         planned_s: NDArray[np.float64],
         tracks: NDArray[np.float64],
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        # Per chromosome: the fitness (the gain, m^2 s, less the conflicts' cost; -inf if
-        # infeasible) and the gain alone.
+        # Per chromosome: the gain (m^2 s; -inf if infeasible) and the number of samples
+        # in conflict with a teammate's plan.
         count = genes.shape[0]
         gain = np.empty(count)
         conflicts = np.empty(count)
@@ -804,5 +803,4 @@ class AdaptiveSearch:
             conflicts,
         )  # fmt: skip
         self._stamp_id += count
-        gain *= self._cell_area_m2
-        return gain - CONFLICT_COST * conflicts, gain
+        return gain * self._cell_area_m2, conflicts

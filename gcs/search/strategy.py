@@ -705,7 +705,10 @@ class SwarmSearch:
             and vehicle_id not in self._migration_issued
         ):
             self._migration_issued.add(vehicle_id)
-            north_m, east_m = self._migration_point(vehicle_id, start)
+            config = self._config
+            north_m, east_m = migration_point(
+                config.area, config.vehicle_ids, acceptance_m, vehicle_id, start
+            )
             return [Waypoint(north_m, east_m, acceptance_m, MIGRATE)]
         point = self._pattern.next_point(vehicle_id, *start)
         if point is not None:
@@ -729,12 +732,6 @@ class SwarmSearch:
         if self._role[vehicle_id] == SEARCH:
             return []
         return self._generate(vehicle_id, now_s)
-
-    def _migration_point(self, vehicle_id: int, start: tuple[float, float]) -> tuple[float, float]:
-        config = self._config
-        return migration_point(
-            config.area, config.vehicle_ids, config.acceptance_radius_m, vehicle_id, start
-        )
 
     def _pinpoint_points(self, vehicle_id: int, start: tuple[float, float]) -> list[Waypoint]:
         track = self._active
