@@ -283,10 +283,10 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     tmp_path: Path,
 ) -> None:
     """`search.strategy: adaptive` over real UDP: the fleet as a process, the paper's set-up
-    cut to 400 s (the lockstep run of seed 1 pinpoints at 125 s). At speedup 10: the
-    start's coevolution holds the station for about 3 s, which the fleet flies on
-    without a plan, 30 s of mission time here and 100 s at speedup 30 (at 30, on a
-    loaded machine, the target was not pinpointed by 400 s)."""
+    cut to 400 s (the lockstep run of seed 1 pinpoints at 125 s). At speedup 5: the
+    start's coevolution holds the station for about 3 s (twice that on a loaded
+    machine), which the fleet flies on without a plan, speedup times that in mission
+    time (at 30, and at 10 on a loaded machine, the target was not pinpointed by 400 s)."""
     text = (ROOT / "missions" / "paper.yaml").read_text()
     adaptive = text.replace("strategy: paper", "strategy: adaptive").replace(
         "time_limit_s: 3600", "time_limit_s: 400"
@@ -294,7 +294,7 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     assert adaptive.count("adaptive") == 1 and "time_limit_s: 400" in adaptive
     mission = write_mission(tmp_path, adaptive)
     out = tmp_path / "run"
-    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "10"], 120)
+    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 150)
     assert done.returncode == 0, done.stderr[-2000:]
     report, truth = load(out, "report.json"), load(out, "truth.json")
     assert report["strategy"] == "adaptive"
