@@ -71,7 +71,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.search.config import SearchConfig
-from gcs.search.conflicts import CONFLICT_M
+from gcs.search.conflicts import CONFLICT_M, INTENT_SAMPLES, INTENT_STEP_S
 from gcs.search.conflicts import HORIZON_S as LOOK_AHEAD_S
 from gcs.search.coverage import CellRaster, Coverage
 from gcs.search.entry import migration_point
@@ -108,10 +108,14 @@ DROP_PROBABILITY = 0.2
 #: ground still open (N W v): a little past the perfect sweep, where a target's P90 lies.
 HORIZON_FACTOR = 1.35
 #: Each sample of a path the swarm core's conflict probe would call a conflict with a
-#: teammate's plan (:mod:`gcs.search.conflicts`: projected straight on, nearer than
-#: CONFLICT_M within LOOK_AHEAD_S) costs this many cell-seconds, more than any gain: a
-#: conflict sends both vehicles on detours off their plans.
+#: teammate's plan (:mod:`gcs.search.conflicts`) costs this many cell-seconds, more than
+#: any gain: a conflict sends both vehicles on detours off their plans.
 CONFLICT_COST = 1e9
+#: A sample nearer than this to a teammate's planned track at the same time is a
+#: conflict, metres: the probe, projecting both vehicles along their plans, calls one
+#: under CONFLICT_M, and a vehicle flies within about 100 m of its planned path (300 m
+#: instead: P90 164 s instead of 124 s, pooled over 10 plans of the strip mission).
+PLAN_SEPARATION_M = 400.0
 #: Teammates' planned tracks are compared every TRACK_STEP_S.
 TRACK_STEP_S = 1.0
 #: Where a track is when its vehicle has no plan then, metres (no vehicle is near).
@@ -120,6 +124,9 @@ FAR_M = 1e9
 OVERDUE_S = 60.0
 #: Least interval between the two positions a heading is estimated from, seconds.
 HEADING_SAMPLE_S = 1.0
+#: A vehicle farther than this from its leg's path is not flying its plan (no intent),
+#: metres.
+INTENT_TOLERANCE_M = 150.0
 
 
 @dataclass(frozen=True)
@@ -209,32 +216,38 @@ def _conflicts(
     tracks: NDArray[np.float64],
     tracks_start_s: float,
     tracks_step_s: float,
+    separation_m: float,
     conflict_m: float,
     look_ahead_s: float,
 ) -> int:
-    # How many of the path's samples (flown from `start_s`) the swarm core's conflict
-    # probe would call a conflict with a teammate's planned track (`tracks[m, k]`: north,
-    # east and velocity at tracks_start_s + k tracks_step_s): farther apart than
-    # `conflict_m`, but nearer at the closest approach of both flown straight on within
-    # `look_ahead_s` (the probe's rule, :mod:`gcs.search.conflicts`).
+    # How many of the path's samples (flown from `start_s`) are in conflict with a
+    # teammate's planned track (`tracks[m, k]`: north, east and velocity at
+    # tracks_start_s + k tracks_step_s): nearer than `separation_m` to it at the same
+    # time (the probe projecting both along their plans calls that), or, farther apart
+    # than `conflict_m`, nearer at the closest approach of both flown straight on within
+    # `look_ahead_s` (the probe's rule for a vehicle off its plan).
     count = 0
     flown_m = 0.0
-    for s in range(n_samples - 1):
+    for s in range(n_samples):
         p_n, p_e = samples[s, 0], samples[s, 1]
         if s > 0:
             flown_m += math.hypot(p_n - samples[s - 1, 0], p_e - samples[s - 1, 1])
-        step_m = math.hypot(samples[s + 1, 0] - p_n, samples[s + 1, 1] - p_e)
-        if step_m == 0.0:
-            continue
-        v_n = speed_mps * (samples[s + 1, 0] - p_n) / step_m
-        v_e = speed_mps * (samples[s + 1, 1] - p_e) / step_m
         k = round((start_s + flown_m / speed_mps - tracks_start_s) / tracks_step_s)
         if k < 0 or k >= tracks.shape[1]:
             break
+        step_m = 0.0
+        if s + 1 < n_samples:
+            step_m = math.hypot(samples[s + 1, 0] - p_n, samples[s + 1, 1] - p_e)
         for m in range(tracks.shape[0]):
             r_n, r_e = tracks[m, k, 0] - p_n, tracks[m, k, 1] - p_e
-            if r_n * r_n + r_e * r_e < conflict_m * conflict_m:
+            d_m = math.hypot(r_n, r_e)
+            if d_m < separation_m:
+                count += 1
                 continue
+            if step_m == 0.0 or d_m < conflict_m:
+                continue
+            v_n = speed_mps * (samples[s + 1, 0] - p_n) / step_m
+            v_e = speed_mps * (samples[s + 1, 1] - p_e) / step_m
             w_n, w_e = tracks[m, k, 2] - v_n, tracks[m, k, 3] - v_e
             w_sq = w_n * w_n + w_e * w_e
             t = 0.0 if w_sq == 0.0 else max(0.0, -(r_n * w_n + r_e * w_e) / w_sq)
@@ -270,6 +283,7 @@ def _population_gain(
     tracks: NDArray[np.float64],
     tracks_start_s: float,
     tracks_step_s: float,
+    separation_m: float,
     conflict_m: float,
     look_ahead_s: float,
     conflicts_out: NDArray[np.float64],
@@ -290,8 +304,8 @@ def _population_gain(
             cell_north_m, cell_east_m, False,
         )  # fmt: skip
         conflicts_out[p] = _conflicts(
-            buffer, n, start_s, speed_mps, tracks, tracks_start_s, tracks_step_s, conflict_m,
-            look_ahead_s,
+            buffer, n, start_s, speed_mps, tracks, tracks_start_s, tracks_step_s, separation_m,
+            conflict_m, look_ahead_s,
         )  # fmt: skip
 
 
@@ -393,6 +407,7 @@ class AdaptiveSearch:
         self._released: set[int] = set()
         self._poses: dict[int, Pose] = {}
         self._heading_sample: dict[int, tuple[float, float, float]] = {}
+        self._followed_s: dict[int, float] = {}
         # Candidate plans from where each vehicle's issued legs end (the pose they start
         # from), best first, and the best one's fitness.
         self._population: dict[int, NDArray[np.float64]] = {}
@@ -422,6 +437,12 @@ class AdaptiveSearch:
         legs = self._legs.get(vehicle_id)
         if not legs:
             return
+        if pose is not None and now_s - self._followed_s.get(vehicle_id, -math.inf) >= (
+            HEADING_SAMPLE_S
+        ):
+            self._followed_s[vehicle_id] = now_s
+            self._follow(vehicle_id, self._poses[vehicle_id], now_s)
+            legs = self._legs[vehicle_id]
         # A leg long overdue was not flown (its waypoint dropped as out of reach, the plan
         # flown otherwise): its ground is no longer anyone's.
         while legs and now_s > legs[0].end_s(self._speed_mps) + OVERDUE_S:
@@ -434,6 +455,27 @@ class AdaptiveSearch:
         if reached:
             for _ in range(reached[-1] + 1):
                 legs.popleft()
+
+    def _follow(self, vehicle_id: int, pose: Pose, now_s: float) -> None:
+        # A vehicle more than INTENT_TOLERANCE_M off its leg's path (a detour, a migration
+        # point dropped on entering the area, the guidance's own turn) flies its legs from
+        # where it is: they are planned again from its pose, and its plan after them.
+        legs = self._legs[vehicle_id]
+        off_m = np.hypot(*(legs[0].samples - (pose.north_m, pose.east_m)).T)
+        if off_m.min() <= INTENT_TOLERANCE_M:
+            return
+        start, start_s = pose, now_s
+        followed: deque[Leg] = deque()
+        for old in legs:
+            leg = plan_leg(start, old.waypoint, self._radius_m, self._acceptance_m, start_s=start_s)
+            if leg is None:  # inside the turning circle from here: the rest as planned
+                followed.extend(list(legs)[len(followed) :])
+                break
+            followed.append(leg)
+            start, start_s = leg.end, leg.end_s(self._speed_mps)
+        self._legs[vehicle_id] = followed
+        if vehicle_id in self._plan_start:
+            self._plan_start[vehicle_id] = followed[-1].end
 
     # --- the pattern ----------------------------------------------------------------
 
@@ -505,6 +547,35 @@ class AdaptiveSearch:
     def legs(self, vehicle_id: int) -> list[Leg]:
         """The vehicle's issued legs not yet flown, in order."""
         return list(self._legs.get(vehicle_id, ()))
+
+    def intent(self, vehicle_id: int) -> NDArray[np.float64] | None:
+        """Where the vehicle's issued legs and plan put it every INTENT_STEP_S over the
+        conflict probe's horizon, from where it was last seen and flown on at cruise speed
+        (rows north, east; INTENT_SAMPLES of them); None if it is more than
+        INTENT_TOLERANCE_M off its leg's path or its plan ends sooner."""
+        legs = self._legs.get(vehicle_id)
+        pose = self._poses.get(vehicle_id)
+        if not legs or pose is None:
+            return None
+        here = np.array([pose.north_m, pose.east_m])
+        first = legs[0].samples
+        off_m = np.hypot(*(first - here).T)
+        k = int(np.argmin(off_m))
+        if off_m[k] > INTENT_TOLERANCE_M:
+            return None
+        pieces = [here[None], first[k + 1 :], *(leg.samples for leg in list(legs)[1:])]
+        path = self._plan_path(vehicle_id)
+        if path is not None:
+            pieces.append(path[0])
+        points = np.concatenate(pieces)
+        along_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        wanted_m = self._speed_mps * INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+        if wanted_m[-1] > along_m[-1]:
+            return None
+        return np.stack(
+            [np.interp(wanted_m, along_m, points[:, 0]), np.interp(wanted_m, along_m, points[:, 1])],
+            axis=1,
+        )
 
     def plan(self, vehicle_id: int) -> NDArray[np.float64] | None:
         """The vehicle's best plan after its issued legs (HORIZON x 2, metres), if any."""
@@ -798,7 +869,7 @@ class AdaptiveSearch:
             self._speed_mps, self.horizon_s(start_s), self._reach_m, planned_s, self._stamp,
             self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
-            self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, CONFLICT_M,
+            self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, PLAN_SEPARATION_M, CONFLICT_M,
             LOOK_AHEAD_S,
             conflicts,
         )  # fmt: skip

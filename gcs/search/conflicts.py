@@ -7,6 +7,14 @@ conflict when it falls within a look-ahead horizon and nearer than a minimum
 distance. The station knows only the positions its vehicles report, so the
 velocity is the displacement between two reports about a second apart.
 
+Where the search pattern knows a vehicle's plan (its *intent*: where its planned path
+puts it every :data:`INTENT_STEP_S` over the horizon, from where it is), the vehicle is
+projected along that instead of straight on, as a flight management system's
+trajectory-based probe does: a vehicle about to turn away is no threat, and one about to
+turn toward another is, long before straight lines show it. A pair with an intent is
+checked on both projections sampled at that step (the closest approach of the
+piecewise-linear relative path); a pair without keeps the straight-line rule.
+
 The resolution is the rules of the air's for aircraft meeting head on: both
 turn right (a detour point ahead and to the right of each); two vehicles
 crossing both turning right also open the distance, since each swings away
@@ -20,7 +28,11 @@ time).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
 
 #: Look-ahead over which a CPA counts, seconds. Two Pumas head on close at 84 m/s:
 #: 20 s is 1.7 km, time for a right turn through the 3 s heading lag to open them
@@ -40,6 +52,10 @@ DETOUR_ANGLE_RAD = math.radians(45.0)
 CLEAR_FACTOR = 2.0
 #: Least interval between two velocity samples, seconds.
 SAMPLE_S = 1.0
+#: An intent gives a vehicle's position every this many seconds from its last report,
+#: over :data:`HORIZON_S`.
+INTENT_STEP_S = 1.0
+INTENT_SAMPLES = round(HORIZON_S / INTENT_STEP_S) + 1
 
 
 @dataclass(frozen=True)
@@ -50,6 +66,15 @@ class Track:
     east_m: float
     velocity_north_mps: float
     velocity_east_mps: float
+
+    def projected(self) -> NDArray[np.float64]:
+        """Positions flown straight on, every INTENT_STEP_S over the horizon (rows north,
+        east; INTENT_SAMPLES of them, the first now)."""
+        t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+        return np.stack(
+            [self.north_m + self.velocity_north_mps * t_s, self.east_m + self.velocity_east_mps * t_s],
+            axis=1,
+        )
 
     def detour(self) -> tuple[float, float]:
         """The detour point: :data:`DETOUR_M` ahead, :data:`DETOUR_ANGLE_RAD` right of track."""
@@ -70,6 +95,19 @@ def closest_approach(a: Track, b: Track) -> tuple[float, float]:
     v_sq = vn * vn + ve * ve
     t = 0.0 if v_sq == 0.0 else max(0.0, -(rn * vn + re * ve) / v_sq)
     return t, math.hypot(rn + vn * t, re + ve * t)
+
+
+def closest_approach_along(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[float, float]:
+    """(time_s, distance_m) of the closest approach of two projected paths (rows: positions
+    every INTENT_STEP_S from now), each straight between its samples."""
+    rel = b - a
+    p, d = rel[:-1], np.diff(rel, axis=0)
+    d_sq = np.einsum("ij,ij->i", d, d)
+    # Where along each step the relative position is nearest the origin (0 for no motion).
+    f = np.clip(-np.einsum("ij,ij->i", p, d) / np.where(d_sq > 0.0, d_sq, 1.0), 0.0, 1.0)
+    dist = np.hypot(*(p + f[:, None] * d).T)
+    k = int(np.argmin(dist))
+    return float((k + f[k]) * INTENT_STEP_S), float(dist[k])
 
 
 class ConflictProbe:
@@ -102,31 +140,46 @@ class ConflictProbe:
         self._sample.pop(vehicle_id, None)
         self._tracks.pop(vehicle_id, None)
 
-    def clear(self, vehicle_id: int) -> bool:
+    def clear(
+        self, vehicle_id: int, intents: Mapping[int, NDArray[np.float64]] | None = None
+    ) -> bool:
         """Whether no other vehicle's CPA within the horizon is under CLEAR_FACTOR x CONFLICT_M."""
-        mine = self._tracks.get(vehicle_id)
-        if mine is None:
+        if vehicle_id not in self._tracks:
             return True
-        for other, track in self._tracks.items():
+        for other in self._tracks:
             if other == vehicle_id:
                 continue
-            t, d = closest_approach(mine, track)
+            t, d = self._approach(vehicle_id, other, intents or {})
             if 0.0 < t <= HORIZON_S and d < CLEAR_FACTOR * CONFLICT_M:
                 return False
         return True
 
-    def conflicts(self) -> list[tuple[int, int]]:
+    def conflicts(
+        self, intents: Mapping[int, NDArray[np.float64]] | None = None
+    ) -> list[tuple[int, int]]:
         """Pairs (lower id first) now farther apart than :data:`CONFLICT_M` whose CPA within
-        :data:`HORIZON_S` is nearer. Vehicles already that close (a swarm starting
-        abreast) are left to their proximity sensors: a detour there only turns one
-        into its other neighbour."""
+        :data:`HORIZON_S` is nearer, each vehicle projected along its intent where
+        `intents` has one (positions every INTENT_STEP_S from its last report), else
+        straight on. Vehicles already that close (a swarm starting abreast) are left to
+        their proximity sensors: a detour there only turns one into its other
+        neighbour."""
         ids = sorted(self._tracks)
         pairs = []
         for k, a in enumerate(ids):
             for b in ids[k + 1 :]:
                 ta, tb = self._tracks[a], self._tracks[b]
-                t, d = closest_approach(ta, tb)
+                t, d = self._approach(a, b, intents or {})
                 now_m = math.hypot(tb.north_m - ta.north_m, tb.east_m - ta.east_m)
                 if 0.0 < t <= HORIZON_S and d < CONFLICT_M <= now_m:
                     pairs.append((a, b))
         return pairs
+
+    def _approach(
+        self, a: int, b: int, intents: Mapping[int, NDArray[np.float64]]
+    ) -> tuple[float, float]:
+        ta, tb = self._tracks[a], self._tracks[b]
+        if a not in intents and b not in intents:
+            return closest_approach(ta, tb)
+        return closest_approach_along(
+            intents.get(a, ta.projected()), intents.get(b, tb.projected())
+        )

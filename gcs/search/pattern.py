@@ -5,6 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
+import numpy as np
+from numpy.typing import NDArray
+
 
 class SearchPattern(Protocol):
     """Generates search points; the swarm core (strategy.py) does everything else.
@@ -44,4 +47,16 @@ class PositionObserver(Protocol):
 
     def observe(self, vehicle_id: int, now_s: float, north_m: float, east_m: float) -> None:
         """A primary-sensor reading was taken at this position."""
+        ...
+
+
+class IntentSource(Protocol):
+    """A pattern that knows the path its plans make a vehicle fly (the conflict probe
+    projects the vehicle along it instead of straight on)."""
+
+    def intent(self, vehicle_id: int) -> NDArray[np.float64] | None:
+        """Where the vehicle's planned path puts it every INTENT_STEP_S over the conflict
+        probe's horizon from its last reading (:mod:`gcs.search.conflicts`: rows north,
+        east, INTENT_SAMPLES of them), or None where the vehicle is not on a planned path
+        or the plan ends sooner."""
         ...

@@ -46,7 +46,7 @@ from gcs.search.coverage import Coverage, TabooList
 from gcs.search.entry import migration_point
 from gcs.search.estimator import max_fitness_slope_per_m
 from gcs.search.paper import TabooEvolutionarySearch
-from gcs.search.pattern import PositionObserver, SearchPattern
+from gcs.search.pattern import IntentSource, PositionObserver, SearchPattern
 from gcs.search.pinpoint import TargetTrack, adaptive_mutation, crossing_pass
 from gcs.search.records import (
     AreaExhausted,
@@ -172,6 +172,9 @@ class SwarmSearch:
         vehicle in and then back out to its lane.
     observers : sequence of PositionObserver
         Told every reading's position (a pattern that keeps its own searched ground).
+    intents : IntentSource, optional
+        Where a vehicle flying the pattern's points is going: the conflict probe projects
+        it along that path instead of straight on.
     passes_at_once : bool
         Pinpointers fly crossing passes over the estimate from the detection on, instead
         of the paper's adaptive mutation until the fit is finer than the grid.
@@ -187,6 +190,7 @@ class SwarmSearch:
         migration: bool = True,
         observers: Sequence[PositionObserver] = (),
         passes_at_once: bool = False,
+        intents: IntentSource | None = None,
     ) -> None:
         self._config = config
         self._migration = migration
@@ -195,6 +199,7 @@ class SwarmSearch:
         self._pattern = pattern
         self._rng = rng
         self._observers = tuple(observers)
+        self._intents = intents
         self._passes_at_once = passes_at_once
         self._alive = set(config.vehicle_ids)
         self._role = dict.fromkeys(config.vehicle_ids, SEARCH)
@@ -660,13 +665,22 @@ class SwarmSearch:
 
     def _resolve_conflicts(self) -> None:
         # Both vehicles of a predicted conflict turn right (a detour point at the head of
-        # the plan); one already on its detour is left to fly it, until it is clear.
+        # the plan); one already on its detour is left to fly it, until it is clear. A
+        # vehicle flying toward a search point is projected along its intent, if the
+        # pattern knows one.
+        intents = {}
+        if self._intents is not None:
+            for v in self._alive:
+                plan = self._plans[v]
+                intent = self._intents.intent(v) if plan and plan[0].why == SEARCH else None
+                if intent is not None:
+                    intents[v] = intent
         for v in self._alive:
             plan = self._plans[v]
-            if plan and plan[0].why == DETOUR and self._probe.clear(v):
+            if plan and plan[0].why == DETOUR and self._probe.clear(v, intents):
                 plan.popleft()
                 self._replan.add(v)
-        for pair in self._probe.conflicts():
+        for pair in self._probe.conflicts(intents):
             for v in pair:
                 track = self._probe.track(v)
                 if v not in self._alive or track is None:
@@ -778,7 +792,8 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
     if config.strategy == "adaptive":
         adaptive = AdaptiveSearch(config, coverage, rng)
         return SwarmSearch(
-            config, grid, coverage, adaptive, rng, observers=(adaptive,), passes_at_once=True
+            config, grid, coverage, adaptive, rng, observers=(adaptive,), passes_at_once=True,
+            intents=adaptive,
         )
     if config.strategy == "paper":
         pattern = TabooEvolutionarySearch(
