@@ -38,10 +38,18 @@ through those waypoints:
   :data:`HORIZON_FACTOR` times the time the searching vehicles need to sweep the ground
   still open, or plus the time to fly across the area if that is longer; it is kept
   from one choice to the next until plans start near it.
-- **Conflicts** cost :data:`CONFLICT_COST` per sample, more than any gain: a sample the
-  swarm core's conflict probe (:mod:`gcs.search.conflicts`) would call a conflict with a
-  teammate's plan, both flown straight on from there, since the probe's detours take
-  both vehicles off their plans.
+- **Conflicts** cost :data:`CONFLICT_COST` per sample, more than any gain, since the
+  swarm core's conflict probe (:mod:`gcs.search.conflicts`) sends both vehicles of a
+  conflict on detours off their plans: a sample nearer than :data:`PLAN_SEPARATION_M` to a
+  teammate's planned track at the same time (the probe projects a vehicle flying this
+  pattern's points along its plan, :meth:`AdaptiveSearch.intent`), or one the probe's
+  straight-line rule would call a conflict with it (for a vehicle off its plan).
+- **Legs are followed**: a vehicle more than :data:`INTENT_TOLERANCE_M` off its leg's
+  path (a detour, a migration point dropped at the area's edge) has its legs planned
+  again from its pose, so that its planned ground, its track and its intent say where it
+  really flies (without this, half the readings of a strip mission were over 250 m off
+  their leg and the detours came one after another: P90 204 s instead of 134 s, pooled
+  over 10 plans).
 
 When the search starts the searching vehicles' plans are evolved together
 (:data:`ROUNDS` rounds of cooperative coevolution: each vehicle's population in turn,
@@ -572,10 +580,8 @@ class AdaptiveSearch:
         wanted_m = self._speed_mps * INTENT_STEP_S * np.arange(INTENT_SAMPLES)
         if wanted_m[-1] > along_m[-1]:
             return None
-        return np.stack(
-            [np.interp(wanted_m, along_m, points[:, 0]), np.interp(wanted_m, along_m, points[:, 1])],
-            axis=1,
-        )
+        north_m = np.interp(wanted_m, along_m, points[:, 0])
+        return np.stack([north_m, np.interp(wanted_m, along_m, points[:, 1])], axis=1)
 
     def plan(self, vehicle_id: int) -> NDArray[np.float64] | None:
         """The vehicle's best plan after its issued legs (HORIZON x 2, metres), if any."""
@@ -869,8 +875,8 @@ class AdaptiveSearch:
             self._speed_mps, self.horizon_s(start_s), self._reach_m, planned_s, self._stamp,
             self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
-            self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, PLAN_SEPARATION_M, CONFLICT_M,
-            LOOK_AHEAD_S,
+            self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, PLAN_SEPARATION_M,
+            CONFLICT_M, LOOK_AHEAD_S,
             conflicts,
         )  # fmt: skip
         self._stamp_id += count

@@ -1,4 +1,4 @@
-"""Conflict probe: which two vehicles are about to pass too close, from their positions alone.
+"""Conflict probe: which two vehicles are about to pass too close, from positions and plans.
 
 Air traffic control's short-term conflict alert (and the conflict detection and
 resolution of Kuchar and Yang, 2000): project each vehicle along its present
@@ -71,10 +71,8 @@ class Track:
         """Positions flown straight on, every INTENT_STEP_S over the horizon (rows north,
         east; INTENT_SAMPLES of them, the first now)."""
         t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
-        return np.stack(
-            [self.north_m + self.velocity_north_mps * t_s, self.east_m + self.velocity_east_mps * t_s],
-            axis=1,
-        )
+        north_m = self.north_m + self.velocity_north_mps * t_s
+        return np.stack([north_m, self.east_m + self.velocity_east_mps * t_s], axis=1)
 
     def detour(self) -> tuple[float, float]:
         """The detour point: :data:`DETOUR_M` ahead, :data:`DETOUR_ANGLE_RAD` right of track."""

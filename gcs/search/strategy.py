@@ -792,7 +792,13 @@ def make_strategy(config: SearchConfig, rng: np.random.Generator) -> SearchStrat
     if config.strategy == "adaptive":
         adaptive = AdaptiveSearch(config, coverage, rng)
         return SwarmSearch(
-            config, grid, coverage, adaptive, rng, observers=(adaptive,), passes_at_once=True,
+            config,
+            grid,
+            coverage,
+            adaptive,
+            rng,
+            observers=(adaptive,),
+            passes_at_once=True,
             intents=adaptive,
         )
     if config.strategy == "paper":

@@ -10,9 +10,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.search.adaptive import AdaptiveSearch, Leg, Pose, plan_leg
+from gcs.search.adaptive import (
+    PLAN_SEPARATION_M,
+    SAMPLE_STEP_M,
+    AdaptiveSearch,
+    Leg,
+    Pose,
+    plan_leg,
+)
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
+from gcs.search.conflicts import INTENT_SAMPLES, INTENT_STEP_S
 from gcs.search.coverage import Coverage
 from protocol.mission_file import Area
 
@@ -259,3 +267,66 @@ def test_a_path_meeting_a_teammates_plan_head_on_is_a_conflict_and_one_far_off_i
     # The same path 3 km off to the side at the same time comes nowhere near.
     aside = Pose(back.north_m, back.east_m + 3000.0, back.heading_rad)
     assert pattern.conflicts(1, aside, leg.start_s, [(towards[0], towards[1] + 3000.0)]) == 0
+
+
+def test_a_path_alongside_a_teammates_plan_nearer_than_the_separation_is_a_conflict() -> None:
+    pattern = search()
+    teammate = Pose(-300.0, 500.0, math.radians(45.0))
+    place(pattern, 2, teammate)
+    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
+    (leg,) = pattern.legs(2)
+    # Vehicle 1 flies the teammate's leg beside it, at the same time and speed: parallel
+    # tracks never close, so only the planned separation says they are too near.
+    across = leg.start.heading_rad + 0.5 * math.pi
+    for offset_m, near in ((PLAN_SEPARATION_M - 100.0, True), (PLAN_SEPARATION_M + 100.0, False)):
+        shift = np.array([math.cos(across), math.sin(across)]) * offset_m
+        start = Pose(
+            leg.start.north_m + shift[0], leg.start.east_m + shift[1], leg.start.heading_rad
+        )
+        aside = (leg.waypoint[0] + shift[0], leg.waypoint[1] + shift[1])
+        count = pattern.conflicts(1, start, leg.start_s, [aside])
+        assert (count > 0) == near, (offset_m, count)
+
+
+def test_a_vehicle_off_its_leg_has_the_leg_planned_again_from_where_it_is() -> None:
+    pattern = search()
+    start = Pose(500.0, 500.0, 0.0)
+    place(pattern, 1, start)
+    waypoint = pattern.next_point(1, start.north_m, start.east_m)
+    assert waypoint is not None
+    # A reading 400 m east of where the leg starts (a detour took it there): the leg is
+    # the path from there, on the heading from the last reading, to the same waypoint.
+    pattern.observe(1, 2.0, 520.0, 900.0)
+    (followed,) = pattern.legs(1)
+    assert followed.waypoint == waypoint
+    assert (followed.start.north_m, followed.start.east_m) == (520.0, 900.0)
+    assert followed.start.heading_rad == pytest.approx(math.atan2(400.0, 20.0))
+    assert followed.start_s == 2.0
+    expected = plan_leg(followed.start, waypoint, pattern.turn_radius_m, ACCEPTANCE_M)
+    assert expected is not None
+    np.testing.assert_allclose(followed.samples, expected.samples)
+    # Readings on the leg leave it as it is.
+    on_path = followed.samples[3]
+    pattern.observe(1, 4.0, float(on_path[0]), float(on_path[1]))
+    assert pattern.legs(1)[0] is followed
+
+
+def test_the_intent_runs_along_the_planned_path_at_cruise_speed_from_where_the_vehicle_is() -> None:
+    pattern = search()
+    start = Pose(500.0, 500.0, math.radians(45.0))
+    place(pattern, 1, start)
+    assert pattern.intent(1) is None  # nothing planned yet
+    assert pattern.next_point(1, start.north_m, start.east_m) is not None
+    (leg,) = pattern.legs(1)
+    here = leg.samples[2] + (30.0, -30.0)  # a little off the path, within the tolerance
+    pattern.observe(1, 2.0, float(here[0]), float(here[1]))
+    intent = pattern.intent(1)
+    assert intent is not None and intent.shape == (INTENT_SAMPLES, 2)
+    np.testing.assert_allclose(intent[0], here)
+    steps_m = np.hypot(*np.diff(intent, axis=0).T)
+    speed_m = CONFIG.speed_mps * INTENT_STEP_S
+    # Chords of arcs are a little shorter than the arcs; the first step joins the path.
+    assert np.all(steps_m[1:] <= speed_m + 1e-6) and np.all(steps_m[1:] > 0.97 * speed_m)
+    # The points flown on the leg lie on its path (between its samples).
+    on_leg = [np.min(np.hypot(*(leg.samples - p).T)) for p in intent[1:]]
+    assert max(on_leg[: int(0.5 * leg.length_m / speed_m)]) <= SAMPLE_STEP_M

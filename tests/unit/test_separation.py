@@ -17,7 +17,15 @@ from gcs.layers import LAYER_SPACING_M, layer_offset_m
 from gcs.score import COLLISION_SEPARATION_M, SAFE_SEPARATION_M
 from gcs.search import SearchConfig, make_strategy
 from gcs.search.config import STRATEGIES
-from gcs.search.conflicts import CONFLICT_M, ConflictProbe
+from gcs.search.conflicts import (
+    CONFLICT_M,
+    HORIZON_S,
+    INTENT_SAMPLES,
+    INTENT_STEP_S,
+    ConflictProbe,
+    Track,
+    closest_approach_along,
+)
 from protocol.mission_file import Area, load_mission
 from simfleet.fleet_host import FleetHost
 from simfleet.guidance import Waypoint
@@ -238,3 +246,44 @@ def test_lockstep_runs_keep_vehicles_apart_and_clear_of_obstacles(strategy: str,
     truth = fly_lockstep(mission, seed=seed).truth
     assert truth["min_vehicle_separation_m"] > SAFE_SEPARATION_M
     assert min(truth["min_obstacle_clearance_m"].values()) > 0.0
+
+
+def probe_with(tracks: dict[int, tuple[float, float, float, float]]) -> ConflictProbe:
+    """A probe whose vehicles are at (north, east) now, flying (velocity north, east)."""
+    probe = ConflictProbe()
+    for v, (n, e, vn, ve) in tracks.items():
+        probe.report(v, 0.0, n - vn, e - ve)
+        probe.report(v, 1.0, n, e)
+    return probe
+
+
+def test_a_vehicle_whose_intent_turns_away_is_not_a_conflict() -> None:
+    # Head on, 2 km apart: straight on they meet in 24 s.
+    probe = probe_with({1: (0.0, 0.0, SPEED_MPS, 0.0), 2: (2000.0, 0.0, -SPEED_MPS, 0.0)})
+    assert probe.conflicts() == [(1, 2)]
+    # Vehicle 1's plan turns it east at once: a quarter circle of 720 m, then on east.
+    t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+    angle = np.minimum(SPEED_MPS * t_s / 720.0, 0.5 * math.pi)
+    along_m = np.maximum(SPEED_MPS * t_s - 720.0 * 0.5 * math.pi, 0.0)
+    turning = np.stack([720.0 * np.sin(angle), 720.0 * (1.0 - np.cos(angle)) + along_m], axis=1)
+    assert probe.conflicts({1: turning}) == []
+    t, d = closest_approach_along(turning, probe_track(probe, 2).projected())
+    assert 0.0 < t <= HORIZON_S and d >= CONFLICT_M
+
+
+def test_an_intent_turning_toward_another_is_a_conflict_straight_lines_miss() -> None:
+    # Flying north on tracks 840 m apart, vehicle 2 840 m behind: straight on they never
+    # close.
+    probe = probe_with({1: (0.0, 0.0, SPEED_MPS, 0.0), 2: (-840.0, 840.0, SPEED_MPS, 0.0)})
+    assert probe.conflicts() == []
+    # Vehicle 1's plan takes it east, across vehicle 2's track just as it gets there.
+    t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+    across = np.stack([np.zeros_like(t_s), SPEED_MPS * t_s], axis=1)
+    assert probe.conflicts({1: across}) == [(1, 2)]
+    assert not probe.clear(2, {1: across}) and probe.clear(2)
+
+
+def probe_track(probe: ConflictProbe, vehicle_id: int) -> Track:
+    track = probe.track(vehicle_id)
+    assert track is not None
+    return track
