@@ -73,7 +73,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -149,8 +149,9 @@ class Pose:
 @dataclass(frozen=True)
 class Leg:
     """One planned leg: the waypoint sent, the path's samples (metres, rows north and
-    east), the poses it starts and ends in, its length (metres) and when it is planned
-    to start (seconds of mission time)."""
+    east), the poses it starts and ends in, its length (metres), when it is planned to
+    start and when it is dropped if its waypoint is not reached by then (seconds of
+    mission time)."""
 
     waypoint: tuple[float, float]
     samples: NDArray[np.float64]
@@ -158,6 +159,7 @@ class Leg:
     end: Pose
     length_m: float
     start_s: float = 0.0
+    due_s: float = math.inf
 
     def end_s(self, speed_mps: float) -> float:
         """When the leg is planned to end, flown at `speed_mps`, seconds."""
@@ -453,7 +455,7 @@ class AdaptiveSearch:
             legs = self._legs[vehicle_id]
         # A leg long overdue was not flown (its waypoint dropped as out of reach, the plan
         # flown otherwise): its ground is no longer anyone's.
-        while legs and now_s > legs[0].end_s(self._speed_mps) + OVERDUE_S:
+        while legs and now_s > legs[0].due_s:
             legs.popleft()
         reached = [
             k
@@ -479,7 +481,9 @@ class AdaptiveSearch:
             if leg is None:  # inside the turning circle from here: the rest as planned
                 followed.extend(list(legs)[len(followed) :])
                 break
-            followed.append(leg)
+            # Planned again, still due when first planned: a leg no one flies (its waypoint
+            # dropped) is not kept alive by following.
+            followed.append(replace(leg, due_s=old.due_s))
             start, start_s = leg.end, leg.end_s(self._speed_mps)
         self._legs[vehicle_id] = followed
         if vehicle_id in self._plan_start:
@@ -528,6 +532,7 @@ class AdaptiveSearch:
         )
         if leg is None:  # feasible as part of the chromosome, so as a leg alone
             raise RuntimeError(f"vehicle {vehicle_id}: best chromosome is not flyable")
+        leg = replace(leg, due_s=leg.end_s(self._speed_mps) + OVERDUE_S)
         shifted = np.empty_like(genes)
         shifted[:, :-1] = genes[:, 1:]
         shifted[:, -1] = self._random_cells(open_index, genes.shape[0])

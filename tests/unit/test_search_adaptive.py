@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.search.adaptive import (
+    OVERDUE_S,
     PLAN_SEPARATION_M,
     SAMPLE_STEP_M,
     AdaptiveSearch,
@@ -330,3 +331,22 @@ def test_the_intent_runs_along_the_planned_path_at_cruise_speed_from_where_the_v
     # The points flown on the leg lie on its path (between its samples).
     on_leg = [np.min(np.hypot(*(leg.samples - p).T)) for p in intent[1:]]
     assert max(on_leg[: int(0.5 * leg.length_m / speed_m)]) <= SAMPLE_STEP_M
+
+
+def test_a_leg_no_one_flies_is_dropped_when_first_due_though_followed_meanwhile() -> None:
+    pattern = search()
+    start = Pose(500.0, 500.0, 0.0)
+    place(pattern, 1, start)
+    assert pattern.next_point(1, start.north_m, start.east_m) is not None
+    (leg,) = pattern.legs(1)
+    assert leg.due_s == pytest.approx(leg.end_s(CONFIG.speed_mps) + OVERDUE_S)
+    # The vehicle flies east, away from the leg (its waypoint dropped by the core): each
+    # second the leg is planned again from where it is, but keeps its first due time.
+    t_s, east_m = 2.0, 500.0
+    while t_s < leg.due_s:
+        east_m += CONFIG.speed_mps
+        pattern.observe(1, t_s, 500.0, east_m)
+        assert [followed.due_s for followed in pattern.legs(1)] == [leg.due_s]
+        t_s += 1.0
+    pattern.observe(1, t_s, 500.0, east_m + CONFIG.speed_mps)
+    assert pattern.legs(1) == []
