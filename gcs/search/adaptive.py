@@ -23,9 +23,9 @@ through those waypoints:
   every vehicle's issued legs not yet flown and its best chromosome after them are
   painted on a raster of the earliest planned time per cell (flown at cruise speed from
   when each leg starts). A leg is taken off once its waypoint is reached (the readings
-  have cleared its ground by then), once it is :data:`OVERDUE_S` past its planned end
-  (its waypoint was dropped or flown otherwise) or when the plan is dropped (a role
-  change, a lost vehicle).
+  have cleared its ground by then), once it is :data:`OVERDUE_S` past the end first
+  planned for it (its waypoint was dropped or flown otherwise) or when the plan is
+  dropped (a role change, a lost vehicle).
 - **The fitness** of a chromosome is the sum, over the cells its path first comes
   within the detection range of at time t before the horizon H, of
   ``min(planned time, H) - t`` (a cleared cell's planned time is 0), times the cell
