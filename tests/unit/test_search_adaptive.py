@@ -254,12 +254,18 @@ def test_a_teammates_plan_counts_as_searched_at_the_time_it_is_planned_to_be() -
     assert pattern.seconds_saved(1, leg.start, leg.start_s, path) == alone
 
 
-def test_a_path_meeting_a_teammates_plan_head_on_is_a_conflict_and_one_far_off_is_not() -> None:
+def teammate_leg() -> tuple[AdaptiveSearch, Pose, Leg]:
+    """A pattern in which vehicle 2, entering from below the area, has one leg issued."""
     pattern = search()
     teammate = Pose(-300.0, 500.0, math.radians(45.0))
     place(pattern, 2, teammate)
     assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
     (leg,) = pattern.legs(2)
+    return pattern, teammate, leg
+
+
+def test_a_path_meeting_a_teammates_plan_head_on_is_a_conflict_and_one_far_off_is_not() -> None:
+    pattern, teammate, leg = teammate_leg()
     # Vehicle 1 flies the teammate's first leg backwards, from its far end, at the time
     # the teammate starts it: they meet head on halfway, in the probe's look-ahead.
     back = Pose(leg.end.north_m, leg.end.east_m, leg.end.heading_rad + math.pi)
@@ -271,11 +277,7 @@ def test_a_path_meeting_a_teammates_plan_head_on_is_a_conflict_and_one_far_off_i
 
 
 def test_a_path_alongside_a_teammates_plan_nearer_than_the_separation_is_a_conflict() -> None:
-    pattern = search()
-    teammate = Pose(-300.0, 500.0, math.radians(45.0))
-    place(pattern, 2, teammate)
-    assert pattern.next_point(2, teammate.north_m, teammate.east_m) is not None
-    (leg,) = pattern.legs(2)
+    pattern, _, leg = teammate_leg()
     # Vehicle 1 flies the teammate's leg beside it, at the same time and speed: parallel
     # tracks never close, so only the planned separation says they are too near.
     across = leg.start.heading_rad + 0.5 * math.pi
