@@ -60,15 +60,14 @@ def without_targets(mission: Mission, strategy: str, time_limit_s: float) -> Mis
 
 def fly(mission_file: str, strategy: str, time_limit_s: float, seed: int) -> Flight:
     """Fly one seed and record when each cell is first within the detection range."""
-    original = load_mission(mission_file)
-    radius_m = target_radius_m(original)
-    mission = without_targets(original, strategy, time_limit_s)
+    mission = without_targets(load_mission(mission_file), strategy, time_limit_s)
     area = mission.area
     north = np.arange(area.north_m[0] + 0.5 * CELL_M, area.north_m[1], CELL_M)
     east = np.arange(area.east_m[0] + 0.5 * CELL_M, area.east_m[1], CELL_M)
     north_c, east_c = np.meshgrid(north, east, indexing="ij")
     first = np.full(north_c.shape, np.inf)
-    reach_m = mission.search.scan_radius_m + radius_m
+    # The target moved away keeps the mission's radius.
+    reach_m = mission.search.scan_radius_m + mission.world.targets[0].radius_m
     reach_sq = reach_m * reach_m
 
     def watch(parts: LockstepParts) -> None:

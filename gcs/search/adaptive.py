@@ -166,6 +166,13 @@ class Leg:
         return self.start_s + self.length_m / speed_mps
 
 
+def _nearest_sample(leg: Leg, pose: Pose) -> tuple[int, float]:
+    """The index of the leg's path sample nearest to `pose` and its distance, metres."""
+    off_m = np.hypot(*(leg.samples - (pose.north_m, pose.east_m)).T)
+    k = int(np.argmin(off_m))
+    return k, float(off_m[k])
+
+
 @kernel
 def _visit_cells(
     samples: NDArray[np.float64],
@@ -471,8 +478,7 @@ class AdaptiveSearch:
         # point dropped on entering the area, the guidance's own turn) flies its legs from
         # where it is: they are planned again from its pose, and its plan after them.
         legs = self._legs[vehicle_id]
-        off_m = np.hypot(*(legs[0].samples - (pose.north_m, pose.east_m)).T)
-        if off_m.min() <= INTENT_TOLERANCE_M:
+        if _nearest_sample(legs[0], pose)[1] <= INTENT_TOLERANCE_M:
             return
         start, start_s = pose, now_s
         followed: deque[Leg] = deque()
@@ -570,13 +576,11 @@ class AdaptiveSearch:
         pose = self._poses.get(vehicle_id)
         if not legs or pose is None:
             return None
-        here = np.array([pose.north_m, pose.east_m])
-        first = legs[0].samples
-        off_m = np.hypot(*(first - here).T)
-        k = int(np.argmin(off_m))
-        if off_m[k] > INTENT_TOLERANCE_M:
+        k, off_m = _nearest_sample(legs[0], pose)
+        if off_m > INTENT_TOLERANCE_M:
             return None
-        pieces = [here[None], first[k + 1 :], *(leg.samples for leg in list(legs)[1:])]
+        here = np.array([[pose.north_m, pose.east_m]])
+        pieces = [here, legs[0].samples[k + 1 :], *(leg.samples for leg in list(legs)[1:])]
         path = self._plan_path(vehicle_id)
         if path is not None:
             pieces.append(path[0])
