@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs.search.adaptive import (
@@ -66,10 +66,14 @@ def assert_flyable(start: Pose, samples: np.ndarray) -> None:
         d = b - a
         headings.append(math.atan2(d[1], d[0]))
         lengths.append(float(np.linalg.norm(d)))
+    # A chord's heading is only known to the rounding of its end points over its length:
+    # a micrometre chord 5 km out has a heading good to about 1e-8 rad.
+    rounding_m = 4.0 * np.finfo(float).eps * max(float(np.abs(points).max()), 1.0)
     for k in range(1, len(headings)):
         turn = abs(math.remainder(headings[k] - headings[k - 1], 2.0 * math.pi))
         allowed = 0.5 * (lengths[k - 1] + lengths[k]) / TIGHTEST_M
-        assert turn <= allowed + 1e-9, (k, turn, allowed)
+        noise = sum(rounding_m / length for length in lengths[k - 1 : k + 1] if length > 0.0)
+        assert turn <= allowed + noise + 1e-12, (k, turn, allowed)
 
 
 poses = st.builds(
@@ -83,6 +87,8 @@ points = st.tuples(st.floats(-1000.0, 5000.0), st.floats(-1000.0, 5000.0))
 
 @settings(max_examples=300, deadline=None)
 @given(start=poses, point=points)
+# A point almost dead ahead: a micrometre turn whose chord heading is rounding noise.
+@example(start=Pose(585.0, 1e-05, math.pi), point=(0.0, 0.0))
 def test_every_leg_is_flyable_and_ends_heading_for_its_waypoint(
     start: Pose, point: tuple[float, float]
 ) -> None:
