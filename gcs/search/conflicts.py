@@ -74,9 +74,12 @@ class Track:
         north_m = self.north_m + self.velocity_north_mps * t_s
         return np.stack([north_m, self.east_m + self.velocity_east_mps * t_s], axis=1)
 
-    def detour(self) -> tuple[float, float]:
-        """The detour point: :data:`DETOUR_M` ahead, :data:`DETOUR_ANGLE_RAD` right of track."""
-        heading = math.atan2(self.velocity_east_mps, self.velocity_north_mps) + DETOUR_ANGLE_RAD
+    def detour(self, side: int = 1) -> tuple[float, float]:
+        """The detour point: :data:`DETOUR_M` ahead, :data:`DETOUR_ANGLE_RAD` right of track
+        (left for `side` -1)."""
+        heading = (
+            math.atan2(self.velocity_east_mps, self.velocity_north_mps) + side * DETOUR_ANGLE_RAD
+        )
         return (
             self.north_m + DETOUR_M * math.cos(heading),
             self.east_m + DETOUR_M * math.sin(heading),
@@ -98,14 +101,22 @@ def closest_approach(a: Track, b: Track) -> tuple[float, float]:
 def closest_approach_along(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[float, float]:
     """(time_s, distance_m) of the closest approach of two projected paths (rows: positions
     every INTENT_STEP_S from now), each straight between its samples."""
+    t_s, miss = _miss_along(a, b)
+    return t_s, float(np.hypot(*miss))
+
+
+def _miss_along(
+    a: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[float, NDArray[np.float64]]:
+    # The closest approach's time and b's position relative to a's then (north, east).
     rel = b - a
     p, d = rel[:-1], np.diff(rel, axis=0)
     d_sq = np.einsum("ij,ij->i", d, d)
     # Where along each step the relative position is nearest the origin (0 for no motion).
     f = np.clip(-np.einsum("ij,ij->i", p, d) / np.where(d_sq > 0.0, d_sq, 1.0), 0.0, 1.0)
-    dist = np.hypot(*(p + f[:, None] * d).T)
-    k = int(np.argmin(dist))
-    return float((k + f[k]) * INTENT_STEP_S), float(dist[k])
+    nearest = p + f[:, None] * d
+    k = int(np.argmin(np.hypot(*nearest.T)))
+    return float((k + f[k]) * INTENT_STEP_S), nearest[k]
 
 
 class ConflictProbe:
@@ -171,6 +182,24 @@ class ConflictProbe:
                 if 0.0 < t <= HORIZON_S and d < CONFLICT_M <= now_m:
                     pairs.append((a, b))
         return pairs
+
+    def turn_side(
+        self, vehicle_id: int, other: int, intents: Mapping[int, NDArray[np.float64]]
+    ) -> int:
+        """Which way the vehicle turns away from `other`: 1 (right) or -1 (left).
+
+        Toward the side its closest approach would pass the other on (both projected along
+        their intents where given, else straight on): along the miss vector, as in
+        Bilimoria's geometric resolution, so that the miss distance opens. Dead on, right.
+        """
+        own, theirs = self._tracks[vehicle_id], self._tracks[other]
+        _, rel = _miss_along(
+            intents.get(vehicle_id, own.projected()), intents.get(other, theirs.projected())
+        )
+        # The miss vector (from the other to this one, -rel) against this one's right,
+        # (-v_east, v_north).
+        away = own.velocity_east_mps * rel[0] - own.velocity_north_mps * rel[1]
+        return -1 if away < 0.0 else 1
 
     def _approach(
         self, a: int, b: int, intents: Mapping[int, NDArray[np.float64]]

@@ -31,11 +31,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs.search.adaptive import AdaptiveSearch
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
@@ -681,6 +682,9 @@ class SwarmSearch:
                 plan.popleft()
                 self._replan.add(v)
         for pair in self._probe.conflicts(intents):
+            if pair[0] in intents or pair[1] in intents:
+                self._give_way(pair, intents)
+                continue
             for v in pair:
                 track = self._probe.track(v)
                 if v not in self._alive or track is None:
@@ -688,9 +692,34 @@ class SwarmSearch:
                 plan = self._plans[v]
                 if plan and plan[0].why == DETOUR:
                     continue
-                north_m, east_m = track.detour()
-                plan.appendleft(Waypoint(north_m, east_m, self._config.acceptance_radius_m, DETOUR))
-                self._replan.add(v)
+                self._detour(v, track.detour())
+
+    def _give_way(self, pair: tuple[int, int], intents: Mapping[int, NDArray[np.float64]]) -> None:
+        # A conflict a plan shows: one vehicle turns away from the other (the side its
+        # closest approach would pass it on) and the other holds its plan, so abreast
+        # vehicles open instead of both swinging right together. The one whose detour
+        # point lies nearer the area gives way (a detour 1500 m ahead from near an edge
+        # leaves the area); none if one is already on a detour.
+        candidates = []
+        for v, other in (pair, pair[::-1]):
+            track = self._probe.track(v)
+            if v not in self._alive or track is None:
+                continue
+            plan = self._plans[v]
+            if plan and plan[0].why == DETOUR:
+                return
+            point = track.detour(self._probe.turn_side(v, other, intents))
+            outside_m = math.dist(point, self._config.area.nearest_inside(*point, 0.0))
+            candidates.append((outside_m, v, point))
+        if candidates:
+            _, v, point = min(candidates)
+            self._detour(v, point)
+
+    def _detour(self, vehicle_id: int, point: tuple[float, float]) -> None:
+        north_m, east_m = point
+        waypoint = Waypoint(north_m, east_m, self._config.acceptance_radius_m, DETOUR)
+        self._plans[vehicle_id].appendleft(waypoint)
+        self._replan.add(vehicle_id)
 
     def _plan_end(self, vehicle_id: int) -> tuple[float, float]:
         plan = self._plans[vehicle_id]

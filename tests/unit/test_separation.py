@@ -16,7 +16,10 @@ from gcs.launcher import RunOutcome, fly_lockstep, format_score
 from gcs.layers import LAYER_SPACING_M, layer_offset_m
 from gcs.score import COLLISION_SEPARATION_M, SAFE_SEPARATION_M
 from gcs.search import SearchConfig, make_strategy
+from gcs.search.baselines import RandomSearch
+from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import STRATEGIES
+from gcs.search.coverage import Coverage
 from gcs.search.conflicts import (
     CONFLICT_M,
     HORIZON_S,
@@ -26,6 +29,7 @@ from gcs.search.conflicts import (
     Track,
     closest_approach_along,
 )
+from gcs.search.strategy import SwarmSearch
 from protocol.mission_file import Area, load_mission
 from simfleet.fleet_host import FleetHost
 from simfleet.guidance import Waypoint
@@ -287,3 +291,58 @@ def probe_track(probe: ConflictProbe, vehicle_id: int) -> Track:
     track = probe.track(vehicle_id)
     assert track is not None
     return track
+
+
+def test_abreast_vehicles_turn_away_from_each_other_along_the_miss_vector() -> None:
+    # Northbound 350 m abreast, vehicle 1 to the west; its plan converges on vehicle 2's
+    # track at 30 degrees.
+    probe = probe_with({1: (0.0, 0.0, SPEED_MPS, 0.0), 2: (0.0, 350.0, SPEED_MPS, 0.0)})
+    t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+    converging = SPEED_MPS * np.stack([np.cos(0.5236) * t_s, np.sin(0.5236) * t_s], axis=1)
+    intents = {1: converging}
+    assert probe.conflicts(intents) == [(1, 2)]
+    assert probe.turn_side(1, 2, intents) == -1  # west, away from vehicle 2
+    assert probe.turn_side(2, 1, intents) == 1  # east, away from vehicle 1
+    north_m, east_m = probe_track(probe, 1).detour(-1)
+    assert north_m > 0.0 and east_m < -CONFLICT_M
+
+
+class ScriptedIntents:
+    """Each vehicle's intent as given (an `IntentSource` with known geometry)."""
+
+    def __init__(self, intents: dict[int, np.ndarray]) -> None:
+        self.intents = intents
+
+    def intent(self, vehicle_id: int) -> np.ndarray | None:
+        return self.intents.get(vehicle_id)
+
+
+def test_a_conflict_a_plan_shows_turns_only_the_vehicle_whose_detour_stays_in_the_area() -> None:
+    # As above, beside the area's west edge: vehicle 1 turning away (west) would leave the
+    # area, so vehicle 2 gives way (east) and vehicle 1 holds its plan.
+    area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+    config = SearchConfig(area=area, vehicle_ids=(1, 2), seed=1, strategy="random")
+    rng = np.random.default_rng(1)
+    grid = ChromosomeGrid(area, config.bits_per_axis)
+    coverage = Coverage(grid, config.scan_radius_m, config.taboo_radius_m)
+    t_s = INTENT_STEP_S * np.arange(INTENT_SAMPLES)
+    converging = np.stack(
+        [1000.0 + SPEED_MPS * np.cos(0.5236) * t_s, 100.0 + SPEED_MPS * np.sin(0.5236) * t_s],
+        axis=1,
+    )
+    strategy = SwarmSearch(
+        config, grid, coverage, RandomSearch(area, coverage, rng), rng, migration=False,
+        intents=ScriptedIntents({1: converging}),
+    )  # fmt: skip
+    for v, east_m in ((1, 100.0), (2, 450.0)):
+        strategy.observe_reading(v, 0.0, 1000.0 - SPEED_MPS, east_m, 0.0)
+    assert all(strategy.next_waypoints(v, 0.0, 2)[0].why == "search" for v in (1, 2))
+    for v, east_m in ((1, 100.0), (2, 450.0)):
+        strategy.observe_reading(v, 1.0, 1000.0, east_m, 0.0)
+    # The probe runs once a second, on the first reading of the next second.
+    strategy.observe_reading(2, 2.0, 1000.0 + SPEED_MPS, 450.0, 0.0)
+    plans = {v: strategy.next_waypoints(v, 2.0, 2) for v in (1, 2)}
+    assert [plans[v][0].why for v in (1, 2)] == ["search", "detour"]
+    assert plans[2][0].east_m > 450.0 + CONFLICT_M and area.contains(
+        plans[2][0].north_m, plans[2][0].east_m
+    )
