@@ -19,7 +19,6 @@ from gcs.search import SearchConfig, make_strategy
 from gcs.search.baselines import RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import STRATEGIES
-from gcs.search.coverage import Coverage
 from gcs.search.conflicts import (
     CONFLICT_M,
     HORIZON_S,
@@ -29,6 +28,7 @@ from gcs.search.conflicts import (
     Track,
     closest_approach_along,
 )
+from gcs.search.coverage import Coverage
 from gcs.search.strategy import SwarmSearch
 from protocol.mission_file import Area, load_mission
 from simfleet.fleet_host import FleetHost
