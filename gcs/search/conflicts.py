@@ -18,8 +18,10 @@ piecewise-linear relative path); a pair without keeps the straight-line rule.
 The resolution is the rules of the air's for aircraft meeting head on: both
 turn right (a detour point ahead and to the right of each); two vehicles
 crossing both turning right also open the distance, since each swings away
-from the other's track. This module only detects, places the detour and says
-when the encounter is over; the swarm search inserts the detour at the head of
+from the other's track. A pair with an intent is resolved by one of them turning
+away from the other instead (:meth:`ConflictProbe.turn_side`; the swarm search picks
+which): both turning right keeps vehicles flying abreast abreast. This module only
+detects, places the detour and says when the encounter is over; the swarm search inserts the detour at the head of
 the vehicle's plan, ahead of what it was doing, and drops it once the vehicle
 is clear (a pinpoint pass is then flown a little later: passes offset in
 time).
