@@ -21,9 +21,9 @@ crossing both turning right also open the distance, since each swings away
 from the other's track. A pair with an intent is resolved by one of them turning
 away from the other instead (:meth:`ConflictProbe.turn_side`; the swarm search picks
 which): both turning right keeps vehicles flying abreast abreast. This module only
-detects, places the detour and says when the encounter is over; the swarm search inserts the detour at the head of
-the vehicle's plan, ahead of what it was doing, and drops it once the vehicle
-is clear (a pinpoint pass is then flown a little later: passes offset in
+detects, places the detour and says when the encounter is over; the swarm search
+inserts the detour at the head of the vehicle's plan, ahead of what it was doing, and
+drops it once the vehicle is clear (a pinpoint pass is then flown a little later: passes offset in
 time).
 """
 
