@@ -247,7 +247,10 @@ def test_gcs_serve_writes_report_and_paths_when_the_whole_fleet_goes_silent(
     mission = write_mission(tmp_path)
     listen = f"{LOOPBACK}:{free_udp_port()}"
     out = tmp_path / "run"
+    # The fleet first: the station gives up after 2 s without a vehicle, less than a
+    # fleet process takes to start on a loaded machine.
     with (
+        FleetProcess.start(mission, n=2, speedup=SPEEDUP, outs=[listen]) as fleet,
         started_gcs(
             [
                 "serve",
@@ -261,12 +264,14 @@ def test_gcs_serve_writes_report_and_paths_when_the_whole_fleet_goes_silent(
                 "2",
             ]
         ) as serve,  # fmt: skip
-        FleetProcess.start(mission, n=2, speedup=SPEEDUP, outs=[listen]) as fleet,
     ):
         assert serve.stderr is not None
+        before: list[str] = []
         for line in serve.stderr:
+            before.append(line)
             if "vehicles=2/2" in line:
                 break
+        assert before and "vehicles=2/2" in before[-1], "".join(before)[-2000:]
         assert fleet.stop() == 0
         _, stderr = serve.communicate(timeout=60)
     assert serve.returncode == 1, stderr[-2000:]
