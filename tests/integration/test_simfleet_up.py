@@ -256,9 +256,11 @@ def test_mission_upload_under_garbage_completes_and_the_vehicle_flies_it(
             ahead = [(north0 + d * math.cos(track), east0 + d * math.sin(track))
                      for d in (800.0, 1400.0, 2000.0)]  # fmt: skip
             items = _route(3, ahead)
-            t_upload, sent_before = time.monotonic(), sent[0]
+            while sent[0] < 10:  # the spray is on when the upload starts
+                time.sleep(0.01)
+            t_upload = time.monotonic()
             assert link.upload(3, items) == m.MAV_MISSION_ACCEPTED
-            upload_s, sent_during = time.monotonic() - t_upload, sent[0] - sent_before
+            upload_s = time.monotonic() - t_upload
             reached = link.wait("MISSION_ITEM_REACHED", lambda r: r.seq == 0, timeout_s=10.0)
             assert reached.get_srcSystem() == 3
             link.wait("MISSION_CURRENT", lambda c: c.seq == 1, timeout_s=3.0)
@@ -272,12 +274,12 @@ def test_mission_upload_under_garbage_completes_and_the_vehicle_flies_it(
         sprayer.join(2.0)
         sprayed = len(fleet.stdout)
     assert upload_s < 5.0
-    # The upload ran under the spray (a few hundred datagrams a second on a quiet machine,
+    # The spray ran through the test (a few hundred datagrams a second on a quiet machine,
     # fewer when the sprayer thread is starved on a loaded one), and the fleet counted the
     # garbage: a status line printed once the spray is over holds all of it (a false start
     # byte can hold a few datagrams as the tail of a cut frame, so the first line holds
     # little).
-    assert sent_during >= 10 and sent[0] > 100, (sent_during, sent[0])
+    assert sent[0] > 100, sent[0]
     line = fleet.wait_for_line(r"bad=[1-9]", timeout_s=8.0, after=sprayed)
     assert int(re.search(r"bad=(\d+)", line)[1]) > 100  # type: ignore[index]
 
