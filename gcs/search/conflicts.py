@@ -23,8 +23,8 @@ away from the other instead (:meth:`ConflictProbe.turn_side`; the swarm search p
 which): both turning right keeps vehicles flying abreast abreast. This module only
 detects, places the detour and says when the encounter is over; the swarm search
 inserts the detour at the head of the vehicle's plan, ahead of what it was doing, and
-drops it once the vehicle is clear (a pinpoint pass is then flown a little later: passes offset in
-time).
+drops it once the vehicle is clear (a pinpoint pass is then flown a little later:
+passes offset in time).
 """
 
 from __future__ import annotations

@@ -42,7 +42,7 @@ from gcs.search.adaptive import AdaptiveSearch
 from gcs.search.baselines import LawnmowerSearch, RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
-from gcs.search.conflicts import ConflictProbe
+from gcs.search.conflicts import ConflictProbe, Track
 from gcs.search.coverage import Coverage, TabooList
 from gcs.search.entry import migration_point
 from gcs.search.estimator import max_fitness_slope_per_m
@@ -666,33 +666,27 @@ class SwarmSearch:
 
     def _resolve_conflicts(self) -> None:
         # Both vehicles of a predicted conflict turn right (a detour point at the head of
-        # the plan); one already on its detour is left to fly it, until it is clear. A
-        # vehicle flying toward a search point is projected along its intent, if the
-        # pattern knows one.
+        # the plan), or one gives way where a plan shows the conflict; one already on its
+        # detour is left to fly it, until it is clear. A vehicle flying toward a search
+        # point is projected along its intent, if the pattern knows one.
         intents = {}
         if self._intents is not None:
             for v in self._alive:
-                plan = self._plans[v]
-                intent = self._intents.intent(v) if plan and plan[0].why == SEARCH else None
+                intent = self._intents.intent(v) if self._heads_for(v, SEARCH) else None
                 if intent is not None:
                     intents[v] = intent
         for v in self._alive:
-            plan = self._plans[v]
-            if plan and plan[0].why == DETOUR and self._probe.clear(v, intents):
-                plan.popleft()
+            if self._heads_for(v, DETOUR) and self._probe.clear(v, intents):
+                self._plans[v].popleft()
                 self._replan.add(v)
         for pair in self._probe.conflicts(intents):
             if pair[0] in intents or pair[1] in intents:
                 self._give_way(pair, intents)
                 continue
             for v in pair:
-                track = self._probe.track(v)
-                if v not in self._alive or track is None:
-                    continue
-                plan = self._plans[v]
-                if plan and plan[0].why == DETOUR:
-                    continue
-                self._detour(v, track.detour())
+                track = self._live_track(v)
+                if track is not None and not self._heads_for(v, DETOUR):
+                    self._detour(v, track.detour())
 
     def _give_way(self, pair: tuple[int, int], intents: Mapping[int, NDArray[np.float64]]) -> None:
         # A conflict a plan shows: one vehicle turns away from the other (the side its
@@ -702,11 +696,10 @@ class SwarmSearch:
         # leaves the area); none if one is already on a detour.
         candidates = []
         for v, other in (pair, pair[::-1]):
-            track = self._probe.track(v)
-            if v not in self._alive or track is None:
+            track = self._live_track(v)
+            if track is None:
                 continue
-            plan = self._plans[v]
-            if plan and plan[0].why == DETOUR:
+            if self._heads_for(v, DETOUR):
                 return
             point = track.detour(self._probe.turn_side(v, other, intents))
             outside_m = math.dist(point, self._config.area.nearest_inside(*point, 0.0))
@@ -714,6 +707,14 @@ class SwarmSearch:
         if candidates:
             _, v, point = min(candidates)
             self._detour(v, point)
+
+    def _live_track(self, vehicle_id: int) -> Track | None:
+        # The probe's track of a vehicle still flying, None for a lost or untracked one.
+        return self._probe.track(vehicle_id) if vehicle_id in self._alive else None
+
+    def _heads_for(self, vehicle_id: int, why: str) -> bool:
+        plan = self._plans[vehicle_id]
+        return bool(plan) and plan[0].why == why
 
     def _detour(self, vehicle_id: int, point: tuple[float, float]) -> None:
         north_m, east_m = point
