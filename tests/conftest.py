@@ -1,20 +1,75 @@
-"""Test-session wiring: the tests that run in real time share one worker.
+"""Test-session wiring: the tests that run in real time share one worker, and find the
+compiled kernels on disk.
 
 The suite runs on ``pytest-xdist`` workers (``-n auto --dist loadgroup`` in
 ``pyproject.toml``). Integration and peer tests start fleets and stations as processes
 that fly at a speedup of wall-clock time; two of them side by side on a small machine
 would each fall behind real time. They go to one worker, one at a time, while the pure
 and lockstep tests (whose time is injected) share the others.
+
+The numba kernels are compiled on first use and cached on disk. In a fresh clone the
+first station or fleet to need one compiles it, 20 s in all: a real-time test that did
+it stalled its station and fleet for seconds (the `adaptive` UDP run missed its target
+on CI so). Before the first real-time test, short lockstep flights of the strategies
+compile every kernel a station or fleet uses (5 s once they are cached).
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 REAL_TIME_MARKERS = ("integration", "peer")
+ROOT = Path(__file__).resolve().parents[1]
+#: (strategy, swarm size) flown to compile the kernels: `paper` has the fleet's and the
+#: shared ones, `adaptive` its own (one vehicle: its start plan is one evolution).
+WARM_UP_FLIGHTS = (("paper", 4), ("adaptive", 1))
+_kernels_compiled = False
+
+
+def _real_time(item: pytest.Item) -> bool:
+    return any(item.get_closest_marker(name) for name in REAL_TIME_MARKERS)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        if any(item.get_closest_marker(name) for name in REAL_TIME_MARKERS):
+        if _real_time(item):
             item.add_marker(pytest.mark.xdist_group("real-time"))
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    global _kernels_compiled
+    if _kernels_compiled or not _real_time(item):
+        return
+    _kernels_compiled = True
+    compile_kernels(item.config.cache.mkdir("warm-up"))
+
+
+def compile_kernels(folder: Path) -> None:
+    """Fly :data:`WARM_UP_FLIGHTS` in lockstep, side by side, for 20 s of mission time."""
+    paper = (ROOT / "missions" / "paper.yaml").read_text()
+    flights = []
+    for strategy, size in WARM_UP_FLIGHTS:
+        text = (
+            paper.replace("strategy: paper", f"strategy: {strategy}")
+            .replace("size: 4", f"size: {size}")
+            .replace("pinpointers: 3", f"pinpointers: {min(size, 3)}")
+            .replace("time_limit_s: 3600", "time_limit_s: 20")
+        )
+        mission = folder / f"{strategy}.yaml"
+        mission.write_text(text)
+        command = [sys.executable, "-m", "gcs", "run", str(mission), "--lockstep"]
+        command += ["--out", str(folder / strategy)]
+        with (folder / f"{strategy}.log").open("w") as log:
+            flights.append(
+                subprocess.Popen(
+                    command, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=log
+                )
+            )
+    for (strategy, _), flight in zip(WARM_UP_FLIGHTS, flights, strict=True):
+        if flight.wait(timeout=600) != 0:
+            log_text = (folder / f"{strategy}.log").read_text()
+            raise RuntimeError(f"warm-up flight `{strategy}` failed: {log_text[-2000:]}")
