@@ -194,10 +194,8 @@ class ConflictProbe:
         their intents where given, else straight on): along the miss vector, as in
         Bilimoria's geometric resolution, so that the miss distance opens. Dead on, right.
         """
-        own, theirs = self._tracks[vehicle_id], self._tracks[other]
-        _, rel = _miss_along(
-            intents.get(vehicle_id, own.projected()), intents.get(other, theirs.projected())
-        )
+        own = self._tracks[vehicle_id]
+        _, rel = _miss_along(self._path(vehicle_id, intents), self._path(other, intents))
         # The miss vector (from the other to this one, -rel) against this one's right,
         # (-v_east, v_north).
         away = own.velocity_east_mps * rel[0] - own.velocity_north_mps * rel[1]
@@ -206,9 +204,14 @@ class ConflictProbe:
     def _approach(
         self, a: int, b: int, intents: Mapping[int, NDArray[np.float64]]
     ) -> tuple[float, float]:
-        ta, tb = self._tracks[a], self._tracks[b]
         if a not in intents and b not in intents:
-            return closest_approach(ta, tb)
-        return closest_approach_along(
-            intents.get(a, ta.projected()), intents.get(b, tb.projected())
-        )
+            return closest_approach(self._tracks[a], self._tracks[b])
+        return closest_approach_along(self._path(a, intents), self._path(b, intents))
+
+    def _path(
+        self, vehicle_id: int, intents: Mapping[int, NDArray[np.float64]]
+    ) -> NDArray[np.float64]:
+        # Where the vehicle is projected every INTENT_STEP_S: along its intent, else
+        # straight on.
+        intent = intents.get(vehicle_id)
+        return self._tracks[vehicle_id].projected() if intent is None else intent
