@@ -5,7 +5,9 @@ The suite runs on ``pytest-xdist`` workers (``-n auto --dist loadgroup`` in
 ``pyproject.toml``). Integration and peer tests start fleets and stations as processes
 that fly at a speedup of wall-clock time; two of them side by side on a small machine
 would each fall behind real time. They go to one worker, one at a time, while the pure
-and lockstep tests (whose time is injected) share the others.
+and lockstep tests (whose time is injected) share the others; so do the integration tests
+marked ``wall_clock_free`` (lockstep runs and usage errors of the commands), which would
+only lengthen the real-time worker's queue, the longest of the suite.
 
 The numba kernels are compiled on first use and cached on disk. In a fresh clone the
 first station or fleet to need one compiles it, 20 s in all: a real-time test that did
@@ -31,6 +33,8 @@ _kernels_compiled = False
 
 
 def _real_time(item: pytest.Item) -> bool:
+    if item.get_closest_marker("wall_clock_free"):
+        return False
     return any(item.get_closest_marker(name) for name in REAL_TIME_MARKERS)
 
 

@@ -71,6 +71,7 @@ def test_same_rows_inline_pool_and_dask(mission_file: Path, tmp_path: Path) -> N
     assert "| paper | 2 |" in summary and "| random | 2 |" in summary and "T* =" in summary
 
 
+@pytest.mark.wall_clock_free
 def test_resume_runs_only_the_missing_seeds(
     mission_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

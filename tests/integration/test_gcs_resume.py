@@ -167,6 +167,7 @@ def test_killed_station_resumes_the_search_and_pinpoints_the_target(tmp_path: Pa
     assert len(tlog_after) > len(tlog_before)
 
 
+@pytest.mark.wall_clock_free
 @pytest.mark.parametrize("bad", ["missing", "no events", "other mission"])
 def test_resume_of_a_bad_folder_is_one_line_naming_it_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: str

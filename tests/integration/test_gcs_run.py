@@ -140,6 +140,7 @@ def test_stopping_one_vehicle_mid_search_still_completes_the_mission(tmp_path: P
 PAPER = str(ROOT / "missions" / "paper.yaml")
 
 
+@pytest.mark.wall_clock_free
 @pytest.mark.parametrize(
     ("args", "option"),
     [
@@ -192,6 +193,7 @@ def last_line(text: str) -> str:
     return [line for line in text.splitlines() if line.strip()][-1]
 
 
+@pytest.mark.wall_clock_free
 @pytest.mark.parametrize(
     "setting", ["pinpointers: 0", "acceptance_radius_m: 5", "scan_radius_m: 3000"]
 )

@@ -32,6 +32,7 @@ def assert_no_key_in(*texts: str | bytes) -> None:
         assert secret.hex().encode() not in data and secret not in data
 
 
+@pytest.mark.wall_clock_free
 def test_a_keyed_lockstep_run_signs_everything_and_writes_the_key_nowhere(tmp_path: Path) -> None:
     out = tmp_path / "run"
     done = run_gcs(
@@ -96,6 +97,7 @@ def test_a_keyed_station_refuses_an_unkeyed_fleet_says_so_once_and_exits_1(
     assert_no_key_in(stdout, stderr, (out / "events.jsonl").read_text())
 
 
+@pytest.mark.wall_clock_free
 @pytest.mark.parametrize("command", ["gcs-run", "gcs-serve", "simfleet-up", "gcs-campaign"])
 def test_an_unusable_key_file_is_one_line_naming_it_exit_2(tmp_path: Path, command: str) -> None:
     mission = str(write_mission(tmp_path))
@@ -117,6 +119,7 @@ def test_an_unusable_key_file_is_one_line_naming_it_exit_2(tmp_path: Path, comma
         assert "--signing-key-file" in line and str(path) in line
 
 
+@pytest.mark.wall_clock_free
 def test_a_key_file_others_may_read_is_warned_about(tmp_path: Path) -> None:
     path = key_file(tmp_path, mode=0o644)
     done = run_gcs(
@@ -181,17 +184,23 @@ def test_an_unkeyed_station_ends_a_run_with_a_keyed_fleet_with_the_reason(
     assert report["end_reason"] == "signing mismatch" and report["signing"] is None
 
 
-def test_gcs_run_with_a_key_completes_the_paper_mission_over_udp(tmp_path: Path) -> None:
+def test_gcs_run_with_a_key_pinpoints_the_paper_target_over_udp(tmp_path: Path) -> None:
+    # The paper's mission cut to 600 s: the target is pinpointed by about 200 s over UDP,
+    # after every vehicle's uploads and the pinpointers' passes, all signed. (Flying on to
+    # full coverage, 1200 s, would add nothing signed that was not signed before.)
+    paper = (ROOT / "missions" / "paper.yaml").read_text()
+    mission = write_mission(tmp_path, paper.replace("time_limit_s: 3600", "time_limit_s: 600"))
     out = tmp_path / "run"
     done = run_gcs(
-        ["run", "missions/paper.yaml", "--out", str(out), "--speedup", f"{SPEEDUP:g}",
+        ["run", str(mission), "--out", str(out), "--speedup", f"{SPEEDUP:g}",
          "--signing-key-file", str(key_file(tmp_path))],
         240,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads((out / "report.json").read_text())
     truth = json.loads((out / "truth.json").read_text())
-    assert report["complete"] and max(errors_m(report, truth)) <= 50.0
+    assert report["end_reason"] in ("complete", "time limit"), report["end_reason"]
+    assert max(errors_m(report, truth)) <= 50.0
     signing = report["signing"]
     assert signing["signed"] > 1000 and signing["refused_systems"] == {}
     assert_no_key_in(done.stdout, done.stderr, (out / "events.jsonl").read_bytes(),

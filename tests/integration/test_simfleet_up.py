@@ -400,6 +400,7 @@ def test_a_fleet_split_by_ids_without_n_serves_and_writes_truth_for_its_own_vehi
         assert set(truth["obstacle_clearance_m"]) == hosted
 
 
+@pytest.mark.wall_clock_free
 def test_ids_outside_the_swarm_are_a_usage_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -429,6 +430,7 @@ def test_usage_errors_are_one_line_and_exit_2(
     assert "--out nowhere" in procs["bad --out"].stderr[0]
 
 
+@pytest.mark.wall_clock_free
 @pytest.mark.parametrize(
     ("option", "value"),
     [("--link-loss", "1.5"), ("--link-duplicate", "-0.1"), ("--link-latency-ms", "nan"),

@@ -240,6 +240,7 @@ def tlog_positions(run_dir: Path, t_s: float) -> dict[int, tuple[float, float]]:
     return where
 
 
+@pytest.mark.wall_clock_free
 def test_replay_slider_shows_each_vehicle_where_the_tlog_has_it(
     browser: Browser, tmp_path: Path
 ) -> None:
