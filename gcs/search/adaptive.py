@@ -430,6 +430,7 @@ class AdaptiveSearch:
         self._population: dict[int, NDArray[np.float64]] = {}
         self._plan_start: dict[int, Pose] = {}
         self._best: dict[int, float] = {}
+        self._compile_kernels()
 
     @property
     def turn_radius_m(self) -> float:
@@ -864,6 +865,17 @@ class AdaptiveSearch:
         dropped[:, -1] = self._random_cells(open_index, dropping.size)
         return np.clip(np.concatenate([children, dropped]), self._low, self._high)
 
+    def _compile_kernels(self) -> None:
+        # The kernels called once on throwaway rasters of this pattern's shape, so that a
+        # machine's first run compiles them (3 s) while the station is built, before any
+        # vehicle is heard, not at the first plan with the fleet flying. With the
+        # compiled code cached on disk this only loads it (0.3 s) a little earlier.
+        planned_s = np.full(self._cleared.counts.shape, math.inf)
+        centre = Pose(*self._centre, 0.0)
+        genes = np.tile(self._centre, (1, HORIZON, 1))
+        self._gains(centre, 0.0, genes, planned_s, np.full((1, 1, 4), FAR_M), 0.0)
+        self._paint(genes[0], 0.0, planned_s)
+
     def _fitness(
         self,
         start: Pose,
@@ -874,6 +886,18 @@ class AdaptiveSearch:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         # Per chromosome: the gain (m^2 s; -inf if infeasible) and the number of samples
         # in conflict with a teammate's plan.
+        return self._gains(start, start_s, genes, planned_s, tracks, self.horizon_s(start_s))
+
+    def _gains(
+        self,
+        start: Pose,
+        start_s: float,
+        genes: NDArray[np.float64],
+        planned_s: NDArray[np.float64],
+        tracks: NDArray[np.float64],
+        horizon_s: float,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        # As _fitness, against a given horizon.
         count = genes.shape[0]
         gain = np.empty(count)
         conflicts = np.empty(count)
@@ -881,7 +905,7 @@ class AdaptiveSearch:
         _population_gain(
             start.north_m, start.east_m, start.heading_rad, start_s,
             np.ascontiguousarray(genes), self._radius_m, self._acceptance_m, SAMPLE_STEP_M,
-            self._speed_mps, self.horizon_s(start_s), self._reach_m, planned_s, self._stamp,
+            self._speed_mps, horizon_s, self._reach_m, planned_s, self._stamp,
             self._stamp_id + 1, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m,
             self._buffer, gain, tracks, self._now_s, TRACK_STEP_S, PLAN_SEPARATION_M,

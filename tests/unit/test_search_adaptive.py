@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -358,3 +361,32 @@ def test_a_leg_no_one_flies_is_dropped_when_first_due_though_followed_meanwhile(
         t_s += 1.0
     pattern.observe(1, t_s, 500.0, east_m + CONFIG.speed_mps)
     assert pattern.legs(1) == []
+
+
+def test_building_the_pattern_compiles_its_planning_kernels_before_any_plan() -> None:
+    # In a process of its own: this one may have called the kernels already. A first run
+    # that compiled them at its first plan stalled a station flying over UDP.
+    script = """
+import json
+import numpy as np
+from gcs.search import adaptive
+from gcs.search.chromosome import ChromosomeGrid
+from gcs.search.config import SearchConfig
+from gcs.search.coverage import Coverage
+from protocol.mission_file import Area
+kernels = (adaptive._population_gain, adaptive._visit_cells)
+before = [len(k.signatures) for k in kernels]
+config = SearchConfig(
+    area=Area((0.0, 4000.0), (0.0, 4000.0)), vehicle_ids=(1, 2), strategy="adaptive"
+)
+grid = ChromosomeGrid(config.area, config.bits_per_axis)
+coverage = Coverage(grid, config.scan_radius_m, config.taboo_radius_m)
+adaptive.AdaptiveSearch(config, coverage, np.random.default_rng(1))
+print(json.dumps({"before": before, "after": [len(k.signatures) for k in kernels]}))
+"""
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    counts = json.loads(done.stdout)
+    assert counts["before"] == [0, 0]
+    assert min(counts["after"]) >= 1, counts
