@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.mission_text import paper_variant
+
 REAL_TIME_MARKERS = ("integration", "peer")
 ROOT = Path(__file__).resolve().parents[1]
 #: (strategy, swarm size) flown to compile the kernels: `paper` has the fleet's and the
@@ -54,14 +56,10 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
 def compile_kernels(folder: Path) -> None:
     """Fly :data:`WARM_UP_FLIGHTS` in lockstep, side by side, for 20 s of mission time."""
-    paper = (ROOT / "missions" / "paper.yaml").read_text()
     flights = []
     for strategy, size in WARM_UP_FLIGHTS:
-        text = (
-            paper.replace("strategy: paper", f"strategy: {strategy}")
-            .replace("size: 4", f"size: {size}")
-            .replace("pinpointers: 3", f"pinpointers: {min(size, 3)}")
-            .replace("time_limit_s: 3600", "time_limit_s: 20")
+        text = paper_variant(
+            strategy=strategy, size=size, pinpointers=min(size, 3), time_limit_s=20
         )
         mission = folder / f"{strategy}.yaml"
         mission.write_text(text)

@@ -31,6 +31,7 @@ from tests.fleet_process import (
     free_udp_port,
     write_mission,
 )
+from tests.mission_text import paper_variant
 
 pytestmark = pytest.mark.integration
 SPEEDUP = 30.0
@@ -294,12 +295,7 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     start's coevolution holds the station for about 3 s (twice that on a loaded
     machine), which the fleet flies on without a plan, speedup times that in mission
     time (at 30, and at 10 on a loaded machine, the target was not pinpointed by 400 s)."""
-    text = (ROOT / "missions" / "paper.yaml").read_text()
-    adaptive = text.replace("strategy: paper", "strategy: adaptive").replace(
-        "time_limit_s: 3600", "time_limit_s: 400"
-    )
-    assert adaptive.count("adaptive") == 1 and "time_limit_s: 400" in adaptive
-    mission = write_mission(tmp_path, adaptive)
+    mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
     done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 150)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -12,6 +12,7 @@ import pytest
 from protocol.signing import key_from_text
 from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port, write_mission
 from tests.integration.test_gcs_run import SPEEDUP, errors_m, run_gcs, started_gcs
+from tests.mission_text import paper_variant
 
 pytestmark = pytest.mark.integration
 PASSPHRASE = "correct horse battery staple"
@@ -188,8 +189,7 @@ def test_gcs_run_with_a_key_pinpoints_the_paper_target_over_udp(tmp_path: Path) 
     # The paper's mission cut to 600 s: the target is pinpointed by about 200 s over UDP,
     # after every vehicle's uploads and the pinpointers' passes, all signed. (Flying on to
     # full coverage, 1200 s, would add nothing signed that was not signed before.)
-    paper = (ROOT / "missions" / "paper.yaml").read_text()
-    mission = write_mission(tmp_path, paper.replace("time_limit_s: 3600", "time_limit_s: 600"))
+    mission = write_mission(tmp_path, paper_variant(time_limit_s=600))
     out = tmp_path / "run"
     done = run_gcs(
         ["run", str(mission), "--out", str(out), "--speedup", f"{SPEEDUP:g}",

@@ -19,6 +19,7 @@ from gcs.run_log import event_record
 from gcs.tlog import TLOG_NAME, read_tlog
 from protocol.mission_file import load_mission
 from tests.fleet_process import ROOT
+from tests.mission_text import paper_variant
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +88,8 @@ def test_a_torn_log_replays_up_to_the_tear_and_says_so(run_dir: Path, tmp_path: 
 
 
 def test_a_campaign_run_folder_holds_a_whole_tlog_and_replays(tmp_path: Path) -> None:
-    text = (ROOT / "missions" / "paper.yaml").read_text()
     mission_file = tmp_path / "short.yaml"
-    mission_file.write_text(text.replace("time_limit_s: 3600", "time_limit_s: 60"))
+    mission_file.write_text(paper_variant(time_limit_s=60))
     out = tmp_path / "campaign"
     done = subprocess.run(
         [sys.executable, "-m", "gcs", "campaign", str(mission_file), "--runs", "1",

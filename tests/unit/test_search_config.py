@@ -9,6 +9,7 @@ import pytest
 from gcs.cli import _load
 from gcs.search import SearchConfig
 from protocol.mission_file import Area, load_plan
+from tests.mission_text import paper_variant
 
 PAPER_AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
 
@@ -38,10 +39,8 @@ def test_a_grid_too_coarse_for_the_sensor_draws_one_line_naming_the_key(
 def test_loading_a_coarse_mission_warns_on_stderr(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    text = (Path(__file__).parents[2] / "missions" / "paper.yaml").read_text()
     mission = tmp_path / "coarse.yaml"
-    mission.write_text(text.replace("bits_per_axis: 4", "bits_per_axis: 1"))
-    assert "bits_per_axis: 1" in mission.read_text()
+    mission.write_text(paper_variant(bits_per_axis=1))
     _load(load_plan, str(mission))
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith(f"gcs: warning: {mission}: search.bits_per_axis: 1 bits")
