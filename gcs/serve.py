@@ -115,6 +115,14 @@ async def serve(
         contextlib.ExitStack() as views,
     ):
         signing = None if signing_key is None else SigningSession(signing_key)
+        if status is not None and plan.search.strategy == "adaptive":
+            # Building the station plans the start (seconds; half a minute for sixteen).
+            print(
+                f"gcs: planning the adaptive search's start for {plan.swarm.size} vehicles"
+                " before the fleet flies",
+                file=status,
+                flush=True,
+            )
         station = GroundStation(plan, on_event=log.write, signing=signing, wall_clock=time.time)
         if resume:
             station.resume(records, log.torn_bytes)

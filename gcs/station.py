@@ -209,7 +209,12 @@ class GroundStation(Node):
             wall_clock=wall_clock,
         )
         self.expected_ids = tuple(range(1, plan.swarm.size + 1))
-        self.config = SearchConfig.from_mission(plan.area, plan.search, self.expected_ids)
+        self.config = SearchConfig.from_mission(
+            plan.area,
+            plan.search,
+            self.expected_ids,
+            starts_ne=[(v, *plan.swarm.start_ne(v)) for v in self.expected_ids],
+        )
         self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
         self.dispatcher = Dispatcher()
         #: One mission client per vehicle of the swarm heard, as one service.

@@ -130,6 +130,12 @@ TRACK_STEP_S = 1.0
 FAR_M = 1e9
 #: A leg not flown this long after it was planned to end is dropped, seconds.
 OVERDUE_S = 60.0
+#: How far a vehicle's first plan may start from where the rehearsal at the station's
+#: start had it start (metres, radians of heading, seconds) for the rehearsed plans to
+#: be flown: about the first second of flight.
+REHEARSAL_TOLERANCE_M = 100.0
+REHEARSAL_TOLERANCE_RAD = 0.1
+REHEARSAL_TOLERANCE_S = 3.0
 #: Least interval between the two positions a heading is estimated from, seconds.
 HEADING_SAMPLE_S = 1.0
 #: A vehicle farther than this from its leg's path is not flying its plan (no intent),
@@ -431,6 +437,13 @@ class AdaptiveSearch:
         self._plan_start: dict[int, Pose] = {}
         self._best: dict[int, float] = {}
         self._compile_kernels()
+        # The start's plans, worked out while the station is built (see _rehearse): per
+        # vehicle its population, the pose and time its plan starts from, its best gain;
+        # and the horizon they were judged against.
+        self._rehearsed: dict[int, tuple[NDArray[np.float64], Pose, float, float]] = {}
+        self._rehearsed_horizon_s: float | None = None
+        if config.starts_ne:
+            self._rehearse(coverage)
 
     @property
     def turn_radius_m(self) -> float:
@@ -518,7 +531,8 @@ class AdaptiveSearch:
             ]
             first = {v: self._entry_pose(v) for v in group[1:]}
             first[vehicle_id] = start
-            self._coevolve(first)
+            if not self._adopt_rehearsal(first):
+                self._coevolve(first)
         else:
             self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
         if not self._best[vehicle_id] > 0.0:
@@ -864,6 +878,56 @@ class AdaptiveSearch:
             dropped[row, k:-1] = dropped[row, k + 1 :].copy()
         dropped[:, -1] = self._random_cells(open_index, dropping.size)
         return np.clip(np.concatenate([children, dropped]), self._low, self._high)
+
+    def _rehearse(self, coverage: Coverage) -> None:
+        # The start's coevolution, run now on a copy of this pattern that has read every
+        # vehicle at its start at t = 0 (where the mission puts it), so that the station
+        # does not stop to plan (6 s for four vehicles, 30 s for sixteen) with the fleet
+        # flying: over UDP the fleet flew that long without a plan and, on a loaded
+        # machine, went into its link-loss failsafe. A copy, because a fleet elsewhere
+        # than the mission says must not have ground cleared where it is not.
+        rehearsal = AdaptiveSearch(replace(self._config, starts_ne=()), coverage, self._rng)
+        for vehicle_id, north_m, east_m in self._config.starts_ne:
+            rehearsal.observe(vehicle_id, 0.0, north_m, east_m)
+        poses = {v: rehearsal._entry_pose(v) for v in rehearsal._heading_sample}
+        # The vehicle whose plan starts first chooses first, as when the first to reach
+        # its entry point asks for a plan.
+        order = sorted(poses, key=lambda v: (rehearsal._start_s(v, poses[v]), v))
+        starts = {v: poses[v] for v in order}
+        rehearsal._coevolve(starts)
+        self._rehearsed = {
+            v: (
+                rehearsal._population[v],
+                rehearsal._plan_start[v],
+                rehearsal._start_s(v, start),
+                rehearsal._best[v],
+            )
+            for v, start in starts.items()
+        }
+        self._rehearsed_horizon_s = rehearsal._horizon
+
+    def _adopt_rehearsal(self, starts: dict[int, Pose]) -> bool:
+        # The rehearsed plans for a first group whose vehicles are all those rehearsed and
+        # start within REHEARSAL_TOLERANCE_M, REHEARSAL_TOLERANCE_RAD and
+        # REHEARSAL_TOLERANCE_S of where and when the rehearsal had them start. Only ever
+        # the first group: after it the ground and the plans have moved on.
+        rehearsed, self._rehearsed = self._rehearsed, {}
+        if set(starts) != set(rehearsed):
+            return False
+        for v, start in starts.items():
+            _, pose, start_s, _ = rehearsed[v]
+            turn_rad = abs(math.remainder(start.heading_rad - pose.heading_rad, math.tau))
+            if (
+                math.hypot(start.north_m - pose.north_m, start.east_m - pose.east_m)
+                > REHEARSAL_TOLERANCE_M
+                or turn_rad > REHEARSAL_TOLERANCE_RAD
+                or abs(self._start_s(v, start) - start_s) > REHEARSAL_TOLERANCE_S
+            ):
+                return False
+        for v, (population, pose, _, best) in rehearsed.items():
+            self._population[v], self._plan_start[v], self._best[v] = population, pose, best
+        self._horizon = self._rehearsed_horizon_s
+        return True
 
     def _compile_kernels(self) -> None:
         # The kernels called once on throwaway rasters of this pattern's shape, so that a

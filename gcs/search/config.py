@@ -139,6 +139,10 @@ class SearchConfig:
         The vehicles' turn-rate limit outside avoidance, rad/s (the heading filter's
         0.07 rad/s): with `speed_mps` it sets the turning radius the adaptive search
         plans with.
+    starts_ne : tuple of (vehicle id, north_m, east_m)
+        Where the mission starts each vehicle (``swarm.entry`` and ``spacing_m``); empty
+        if not known. The adaptive search works its start's plans out from them while
+        the station is built, before any vehicle flies.
     """
 
     area: Area
@@ -160,6 +164,7 @@ class SearchConfig:
     role_handover_s: float = 10.0
     speed_mps: float = TRIM_SPEED_MPS
     turn_rate_limit_radps: float = 0.07
+    starts_ne: tuple[tuple[int, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -220,12 +225,18 @@ class SearchConfig:
 
     @classmethod
     def from_mission(
-        cls, area: Area, search: SearchSpec, vehicle_ids: Sequence[int]
+        cls,
+        area: Area,
+        search: SearchSpec,
+        vehicle_ids: Sequence[int],
+        starts_ne: Sequence[tuple[int, float, float]] = (),
     ) -> SearchConfig:
-        """Build from a loaded mission's area and search sections (see protocol.mission_file)."""
+        """Build from a loaded mission's area and search sections (see protocol.mission_file),
+        and where its swarm section starts the vehicles (`starts_ne`, see the class)."""
         return cls(
             area=area,
             vehicle_ids=tuple(vehicle_ids),
+            starts_ne=tuple(starts_ne),
             strategy=search.strategy,
             seed=search.seed,
             bits_per_axis=search.bits_per_axis,

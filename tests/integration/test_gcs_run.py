@@ -291,13 +291,13 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     tmp_path: Path,
 ) -> None:
     """`search.strategy: adaptive` over real UDP: the fleet as a process, the paper's set-up
-    cut to 400 s (the lockstep run of seed 1 pinpoints at 125 s). At speedup 5: the
-    start's coevolution holds the station for about 3 s (twice that on a loaded
-    machine), which the fleet flies on without a plan, speedup times that in mission
-    time (at 30, and at 10 on a loaded machine, the target was not pinpointed by 400 s)."""
+    cut to 400 s (the lockstep run of seed 1 pinpoints at 195 s). The station works the
+    start's plans out while it is built, before it starts the fleet (about 9 s here). At
+    speedup 5, beside a busy core, it pinpointed at 194 s; at 10 beside a busy core at
+    342 s, too near the limit."""
     mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
-    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 150)
+    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 240)
     assert done.returncode == 0, done.stderr[-2000:]
     report, truth = load(out, "report.json"), load(out, "truth.json")
     assert report["strategy"] == "adaptive"

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.conflicts import INTENT_SAMPLES, INTENT_STEP_S
 from gcs.search.coverage import Coverage
+from gcs.search.entry import migration_point
 from protocol.mission_file import Area
 
 AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
@@ -390,3 +392,54 @@ print(json.dumps({"before": before, "after": [len(k.signatures) for k in kernels
     counts = json.loads(done.stdout)
     assert counts["before"] == [0, 0]
     assert min(counts["after"]) >= 1, counts
+
+
+#: The paper's swarm: four vehicles 400 m apart east of the entry at (-300, -300) m.
+PAPER_STARTS = tuple((v, -300.0, -300.0 + 400.0 * (v - 1)) for v in (1, 2, 3, 4))
+
+
+def counted_coevolutions(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Each coevolution run from now on (by any AdaptiveSearch) appends its group size."""
+    calls: list[int] = []
+    coevolve = AdaptiveSearch._coevolve
+
+    def counted(self: AdaptiveSearch, starts: dict[int, Pose]) -> None:
+        calls.append(len(starts))
+        coevolve(self, starts)
+
+    monkeypatch.setattr(AdaptiveSearch, "_coevolve", counted)
+    return calls
+
+
+def test_the_start_plans_are_worked_out_when_the_pattern_is_built_and_flown_from_there(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    calls = counted_coevolutions(monkeypatch)
+    pattern = search(replace(CONFIG, starts_ne=PAPER_STARTS))
+    assert calls == [4]
+    for v, north_m, east_m in PAPER_STARTS:
+        pattern.observe(v, 0.0, north_m, east_m)
+    point = migration_point(AREA, CONFIG.vehicle_ids, ACCEPTANCE_M, 2, PAPER_STARTS[1][1:])
+    waypoint = pattern.next_point(2, *point)
+    assert calls == [4]  # no coevolution with the fleet flying
+    assert waypoint is not None and AREA.contains(*waypoint)
+    for v in CONFIG.vehicle_ids:
+        assert pattern.plan(v) is not None
+
+
+def test_a_fleet_elsewhere_than_the_mission_starts_is_planned_where_it_is(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    calls = counted_coevolutions(monkeypatch)
+    pattern = search(replace(CONFIG, starts_ne=PAPER_STARTS))
+    for v in CONFIG.vehicle_ids:
+        pattern.observe(v, 0.0, 2000.0, 800.0 * v)
+    assert pattern.next_point(1, 2000.0, 800.0) is not None
+    assert calls == [4, 4]
+
+
+def test_working_the_start_plans_out_searches_and_plans_no_ground() -> None:
+    rehearsed, plain = search(replace(CONFIG, starts_ne=PAPER_STARTS)), search()
+    start, path = Pose(0.0, 0.0, math.radians(45.0)), [(3000.0, 3000.0)]
+    assert rehearsed.new_area_per_second(start, path) == plain.new_area_per_second(start, path)
+    assert not rehearsed.exhausted() and rehearsed.plan(1) is None
