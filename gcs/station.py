@@ -213,7 +213,12 @@ class GroundStation(Node):
             plan.area,
             plan.search,
             self.expected_ids,
-            starts_ne=[(v, *plan.swarm.start_ne(v)) for v in self.expected_ids],
+            # Where the station will read each vehicle at its start: the mission's start
+            # through the wire's degE7 rounding, so that a fleet there is planned alike.
+            starts_ne=[
+                (v, *plan.origin.from_degE7(*plan.origin.to_degE7(*plan.swarm.start_ne(v))))
+                for v in self.expected_ids
+            ],
         )
         self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
         self.dispatcher = Dispatcher()

@@ -889,11 +889,10 @@ class AdaptiveSearch:
         rehearsal = AdaptiveSearch(replace(self._config, starts_ne=()), coverage, self._rng)
         for vehicle_id, north_m, east_m in self._config.starts_ne:
             rehearsal.observe(vehicle_id, 0.0, north_m, east_m)
-        poses = {v: rehearsal._entry_pose(v) for v in rehearsal._heading_sample}
-        # The vehicle whose plan starts first chooses first, as when the first to reach
-        # its entry point asks for a plan.
-        order = sorted(poses, key=lambda v: (rehearsal._start_s(v, poses[v]), v))
-        starts = {v: poses[v] for v in order}
+        # In the order of a first plan asked for by the lowest id (the swarm core asks in
+        # id order): its teammates' populations first, then its own.
+        ids = sorted(rehearsal._heading_sample)
+        starts = {v: rehearsal._entry_pose(v) for v in [*ids[1:], *ids[:1]]}
         rehearsal._coevolve(starts)
         self._rehearsed = {
             v: (
