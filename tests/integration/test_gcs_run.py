@@ -291,10 +291,11 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     tmp_path: Path,
 ) -> None:
     """`search.strategy: adaptive` over real UDP: the fleet as a process, the paper's set-up
-    cut to 400 s (the lockstep run of seed 1 pinpoints at 195 s). The station works the
-    start's plans out while it is built, before it starts the fleet (about 9 s here). At
-    speedup 5, beside a busy core, it pinpointed at 194 s; at 10 beside a busy core at
-    342 s, too near the limit."""
+    cut to 400 s (the lockstep run of seed 1 pinpoints at 103 s). The station works the
+    start's plans out while it is built, before it starts the fleet (about 9 s here), so
+    that at speedup 5 the run pinpointed at 103 s beside one or two busy cores too (at
+    200 to 308 s, and not by 400 s, when it planned with the fleet flying); at speedup 10
+    beside a busy core, at 379 s."""
     mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
     done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 240)
