@@ -936,7 +936,7 @@ class AdaptiveSearch:
         planned_s = np.full(self._cleared.counts.shape, math.inf)
         centre = Pose(*self._centre, 0.0)
         genes = np.tile(self._centre, (1, HORIZON, 1))
-        self._gains(centre, 0.0, genes, planned_s, np.full((1, 1, 4), FAR_M), 0.0)
+        self._fitness(centre, 0.0, genes, planned_s, np.full((1, 1, 4), FAR_M), horizon_s=0.0)
         self._paint(genes[0], 0.0, planned_s)
 
     def _fitness(
@@ -946,21 +946,13 @@ class AdaptiveSearch:
         genes: NDArray[np.float64],
         planned_s: NDArray[np.float64],
         tracks: NDArray[np.float64],
+        horizon_s: float | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         # Per chromosome: the gain (m^2 s; -inf if infeasible) and the number of samples
-        # in conflict with a teammate's plan.
-        return self._gains(start, start_s, genes, planned_s, tracks, self.horizon_s(start_s))
-
-    def _gains(
-        self,
-        start: Pose,
-        start_s: float,
-        genes: NDArray[np.float64],
-        planned_s: NDArray[np.float64],
-        tracks: NDArray[np.float64],
-        horizon_s: float,
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        # As _fitness, against a given horizon.
+        # in conflict with a teammate's plan; against the horizon H from `start_s` unless
+        # `horizon_s` is given (the compile call, which must not set H).
+        if horizon_s is None:
+            horizon_s = self.horizon_s(start_s)
         count = genes.shape[0]
         gain = np.empty(count)
         conflicts = np.empty(count)
