@@ -55,7 +55,11 @@ When the search starts the searching vehicles' plans are evolved together
 (:data:`ROUNDS` rounds of cooperative coevolution: each vehicle's population in turn,
 the others' best plans counted as searched), so no vehicle takes ground a teammate
 reaches sooner; this is done :data:`ATTEMPTS` times from fresh populations and the plans
-that together save the most are kept. Each time a vehicle needs a point its population
+that together save the most are kept. Where the mission says where the vehicles start
+(``SearchConfig.starts_ne``), this is worked out when the pattern is built, on a copy
+that reads each vehicle there, and flown if the first vehicles to ask start there
+(``_rehearse``): the station does not stop to plan with the fleet flying. Each time a
+vehicle needs a point its population
 (shifted by the waypoint issued last, a random open cell appended) is evolved again for
 :data:`REPLAN_GENERATIONS` rounds against its teammates' current plans (a receding
 horizon; if nothing is gained before H, once more beyond it): mutation (each gene moved
