@@ -38,6 +38,15 @@ through those waypoints:
   :data:`HORIZON_FACTOR` times the time the searching vehicles need to sweep the ground
   still open, or plus the time to fly across the area if that is longer; it is kept
   from one choice to the next until plans start near it.
+- **Territories**: when the search starts the open ground is shared out among the
+  searching vehicles in equal parts from where their plans start
+  (:mod:`gcs.search.territory`). In a vehicle's fitness a searching teammate's territory
+  that no plan reaches counts as searched when the teammate could first be there, flying
+  straight from where it is; so a vehicle takes a teammate's ground only by the seconds
+  it is sooner, and random genes are drawn in its own open ground. A teammate no longer
+  searching (a pinpointer, a vehicle lost) claims nothing. Without this the vehicles
+  abreast at the start crowded the ground where they entered and left the far ends for
+  last.
 - **Conflicts** cost :data:`CONFLICT_COST` per sample, more than any gain, since the
   swarm core's conflict probe (:mod:`gcs.search.conflicts`) sends both vehicles of a
   conflict on detours off their plans: a sample nearer than :data:`PLAN_SEPARATION_M` to a
@@ -87,6 +96,7 @@ from gcs.search.conflicts import CONFLICT_M, INTENT_SAMPLES, INTENT_STEP_S
 from gcs.search.conflicts import HORIZON_S as LOOK_AHEAD_S
 from gcs.search.coverage import CellRaster, Coverage
 from gcs.search.entry import migration_point
+from gcs.search.territory import territories
 from geometry.compiled import kernel
 from geometry.dubins import sample_path
 
@@ -446,6 +456,9 @@ class AdaptiveSearch:
         # and the horizon they were judged against.
         self._rehearsed: dict[int, tuple[NDArray[np.float64], Pose, float, float]] = {}
         self._rehearsed_horizon_s: float | None = None
+        # Per cell the id of the vehicle whose territory it is (see _share): from the
+        # mission's starts if it says where they are, else once the search starts.
+        self._owner: NDArray[np.int64] | None = None
         if config.starts_ne:
             self._rehearse(coverage)
 
@@ -536,6 +549,7 @@ class AdaptiveSearch:
             first = {v: self._entry_pose(v) for v in group[1:]}
             first[vehicle_id] = start
             if not self._adopt_rehearsal(first):
+                self._share(first)
                 self._coevolve(first)
         else:
             self._evolve(vehicle_id, start, REPLAN_GENERATIONS)
@@ -653,7 +667,7 @@ class AdaptiveSearch:
     ) -> tuple[float, float]:
         # The gain and the conflicts of one plan for `vehicle_id`.
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
-        planned_s = self._planned_s(exclude=vehicle_id)
+        planned_s = self._claimed(vehicle_id, self._planned_s(exclude=vehicle_id))
         tracks = self._tracks(exclude=vehicle_id)
         gain, conflicts = self._fitness(start, start_s, genes, planned_s, tracks)
         return float(gain[0]), float(conflicts[0])
@@ -703,8 +717,9 @@ class AdaptiveSearch:
         # The vehicle's population, seeded from its last one (or at random) and evolved
         # against the others' plans; leaves it sorted, with its start and the best one's
         # gain.
-        planned_s = self._planned_s(exclude=vehicle_id)
-        # Random genes go to cells no one else plans for, or any open cell if none is left.
+        planned_s = self._claimed(vehicle_id, self._planned_s(exclude=vehicle_id))
+        # Random genes go to cells no one else plans for or claims (the vehicle's own
+        # territory, a teammate's no longer searched), or any open cell if none is left.
         open_index = np.flatnonzero(np.isinf(planned_s))
         if open_index.size == 0:
             open_index = self._open_index()
@@ -726,6 +741,31 @@ class AdaptiveSearch:
         self._population[vehicle_id] = genes
         self._plan_start[vehicle_id] = start
         self._best[vehicle_id] = float(gain[0])
+
+    def _share(self, starts: dict[int, Pose]) -> None:
+        # The open ground shared out among the group starting the search, from where
+        # their plans start (a group of one: no territories, it searches alone).
+        self._owner = None
+        if len(starts) < 2:
+            return
+        ids = sorted(starts)
+        points = np.array([[starts[v].north_m, starts[v].east_m] for v in ids])
+        self._owner = np.asarray(ids)[territories(self._cell_centres, points)]
+
+    def _claimed(self, vehicle_id: int, planned_s: NDArray[np.float64]) -> NDArray[np.float64]:
+        # `planned_s` with every searching teammate's territory that no plan reaches
+        # counted as searched when the teammate could first be there, flying straight from
+        # where it is: taking it gains only the seconds by which it is sooner.
+        if self._owner is None:
+            return planned_s
+        flat = planned_s.reshape(-1)
+        for v in sorted({*self._heading_sample} - self._released - {vehicle_id}):
+            cells = np.flatnonzero((self._owner == v) & np.isinf(flat))
+            pose = self._poses.get(v)
+            here = self._heading_sample[v][1:] if pose is None else (pose.north_m, pose.east_m)
+            away_m = self._cell_centres[cells] - np.asarray(here)
+            flat[cells] = self._now_s + np.hypot(away_m[:, 0], away_m[:, 1]) / self._speed_mps
+        return planned_s
 
     def _start_s(self, vehicle_id: int, start: Pose) -> float:
         # When a plan from `start` begins: as the vehicle's issued legs end, or (none left
@@ -897,6 +937,7 @@ class AdaptiveSearch:
         # id order): its teammates' populations first, then its own.
         ids = sorted(rehearsal._heading_sample)
         starts = {v: rehearsal._entry_pose(v) for v in [*ids[1:], *ids[:1]]}
+        rehearsal._share(starts)
         rehearsal._coevolve(starts)
         self._rehearsed = {
             v: (
@@ -908,6 +949,7 @@ class AdaptiveSearch:
             for v, start in starts.items()
         }
         self._rehearsed_horizon_s = rehearsal._horizon
+        self._owner = rehearsal._owner
 
     def _adopt_rehearsal(self, starts: dict[int, Pose]) -> bool:
         # The rehearsed plans for a first group whose vehicles are all those rehearsed and

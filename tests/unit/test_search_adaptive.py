@@ -443,3 +443,50 @@ def test_working_the_start_plans_out_searches_and_plans_no_ground() -> None:
     start, path = Pose(0.0, 0.0, math.radians(45.0)), [(3000.0, 3000.0)]
     assert rehearsed.new_area_per_second(start, path) == plain.new_area_per_second(start, path)
     assert not rehearsed.exhausted() and rehearsed.plan(1) is None
+
+
+#: An 8 km x 1 km strip with one vehicle inside each end: the south half is vehicle 1's
+#: territory, the north half vehicle 2's (the starts are symmetric about the middle).
+LONG = Area(north_m=(0.0, 8000.0), east_m=(0.0, 1000.0))
+ENDS = ((1, 200.0, 500.0), (2, 7800.0, 500.0))
+
+
+def test_a_teammates_territory_is_worth_the_seconds_by_which_a_vehicle_beats_its_owner_there() -> (
+    None
+):
+    config = SearchConfig(area=LONG, vehicle_ids=(1, 2), strategy="adaptive", starts_ne=ENDS)
+    pattern = search(config)
+    for v, north_m, east_m in ENDS:
+        pattern.observe(v, 0.0, north_m, east_m)
+    horizon_s = pattern.horizon_s()
+    # Vehicle 1 flies the whole strip north, the leg ending 200 m short of 7500 m.
+    start, waypoint, end_m = Pose(200.0, 500.0, 0.0), (7500.0, 500.0), 7300.0
+    step_m = 5.0
+    north_m, east_m = np.meshgrid(
+        np.arange(step_m / 2, 8000.0, step_m), np.arange(step_m / 2, 1000.0, step_m)
+    )
+    off_m = np.abs(east_m - 500.0)
+    along_m = np.maximum(north_m - np.sqrt(DETECTION_M**2 - off_m**2), 200.0)
+    reached_s = (along_m - 200.0) / 42.08
+    beyond = (north_m > end_m) & (np.hypot(north_m - end_m, east_m - 500.0) > DETECTION_M)
+    reached_s[beyond] = np.inf
+    # The readings at the starts have cleared the ground around them.
+    cleared = np.zeros_like(reached_s, dtype=bool)
+    for _, n, e in ENDS:
+        cleared |= np.hypot(north_m - n, east_m - e) <= DETECTION_M
+    # Vehicle 2 could be at a point of its own open ground when it has flown straight there.
+    owners_s = np.where(north_m > 4000.0, np.hypot(north_m - 7800.0, east_m - 500.0) / 42.08, np.inf)
+
+    def saved(planned_s: np.ndarray) -> float:
+        planned_s = np.where(cleared, 0.0, planned_s)
+        return float(np.sum(np.maximum(np.minimum(planned_s, horizon_s) - reached_s, 0.0)))
+
+    area_m2 = step_m**2
+    claimed = pattern.seconds_saved(1, start, 0.0, [waypoint])
+    assert claimed == pytest.approx(saved(owners_s) * area_m2, rel=0.03)
+    # A teammate no longer searching (a pinpointer, a vehicle lost) claims nothing.
+    pattern.release(2, [], None)
+    assert pattern.seconds_saved(1, start, 0.0, [waypoint]) == pytest.approx(
+        saved(np.full_like(reached_s, np.inf)) * area_m2, rel=0.03
+    )
+    assert claimed < 0.8 * pattern.seconds_saved(1, start, 0.0, [waypoint])
