@@ -475,7 +475,9 @@ def test_a_teammates_territory_is_worth_the_seconds_by_which_a_vehicle_beats_its
     for _, n, e in ENDS:
         cleared |= np.hypot(north_m - n, east_m - e) <= DETECTION_M
     # Vehicle 2 could be at a point of its own open ground when it has flown straight there.
-    owners_s = np.where(north_m > 4000.0, np.hypot(north_m - 7800.0, east_m - 500.0) / 42.08, np.inf)
+    owners_s = np.where(
+        north_m > 4000.0, np.hypot(north_m - 7800.0, east_m - 500.0) / 42.08, np.inf
+    )
 
     def saved(planned_s: np.ndarray) -> float:
         planned_s = np.where(cleared, 0.0, planned_s)

@@ -24,16 +24,18 @@ STARTS = st.lists(
     min_size=2,
     max_size=6,
 ).filter(
-    lambda points: min(
-        np.hypot(a[0] - b[0], a[1] - b[1]) for i, a in enumerate(points) for b in points[:i]
+    lambda points: (
+        min(np.hypot(a[0] - b[0], a[1] - b[1]) for i, a in enumerate(points) for b in points[:i])
+        >= 100.0
     )
-    >= 100.0
 )
 
 
 @settings(max_examples=40, deadline=None)
 @given(STARTS)
-def test_every_territory_holds_an_equal_share_of_the_cells(starts: list[tuple[float, float]]) -> None:
+def test_every_territory_holds_an_equal_share_of_the_cells(
+    starts: list[tuple[float, float]],
+) -> None:
     grid = cells(2000.0, 2000.0)
     # Each start nudged off the grid's mirror lines: starts mirrored across one have a
     # row of cells exactly equally near both, which no offset can split.
