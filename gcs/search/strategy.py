@@ -220,6 +220,8 @@ class SwarmSearch:
         self._handover = HandoverDelay(config.role_handover_s)
         self._probe = ConflictProbe()
         self._probed_s = -math.inf
+        # Per vehicle on a detour, the vehicles its detour turns it away from.
+        self._avoided: dict[int, set[int]] = {}
         self._last_reading: dict[int, tuple[float, float, float]] = {}
         self._looks: dict[int, _Look] = {}
         self._looks_flown: dict[int, int] = {}
@@ -666,9 +668,11 @@ class SwarmSearch:
 
     def _resolve_conflicts(self) -> None:
         # Both vehicles of a predicted conflict turn right (a detour point at the head of
-        # the plan), or one gives way where a plan shows the conflict; one already on its
-        # detour is left to fly it, until it is clear. A vehicle flying toward a search
-        # point is projected along its intent, if the pattern knows one.
+        # the plan), or one gives way where a plan shows the conflict; one already on a
+        # detour away from the other is left to fly it, until it is clear. A vehicle on a
+        # detour from a third is turned again: flying it straight, two such vehicles met
+        # 37 m apart. A vehicle flying toward a search point is projected along its
+        # intent, if the pattern knows one.
         intents = {}
         if self._intents is not None:
             for v in self._alive:
@@ -683,30 +687,34 @@ class SwarmSearch:
             if pair[0] in intents or pair[1] in intents:
                 self._give_way(pair, intents)
                 continue
-            for v in pair:
+            for v, other in (pair, pair[::-1]):
                 track = self._live_track(v)
-                if track is not None and not self._heads_for(v, DETOUR):
-                    self._detour(v, track.detour())
+                if track is not None and not self._avoids(v, other):
+                    self._detour(v, track.detour(), other)
 
     def _give_way(self, pair: tuple[int, int], intents: Mapping[int, NDArray[np.float64]]) -> None:
         # A conflict a plan shows: one vehicle turns away from the other (the side its
         # closest approach would pass it on) and the other holds its plan, so abreast
         # vehicles open instead of both swinging right together. The one whose detour
         # point lies nearer the area gives way (a detour 1500 m ahead from near an edge
-        # leaves the area); none if one is already on a detour.
+        # leaves the area); none if one is already on a detour away from the other.
+        if self._avoids(*pair) or self._avoids(*pair[::-1]):
+            return
         candidates = []
         for v, other in (pair, pair[::-1]):
             track = self._live_track(v)
             if track is None:
                 continue
-            if self._heads_for(v, DETOUR):
-                return
             point = track.detour(self._probe.turn_side(v, other, intents))
             outside_m = math.dist(point, self._config.area.nearest_inside(*point, 0.0))
-            candidates.append((outside_m, v, point))
+            candidates.append((outside_m, v, other, point))
         if candidates:
-            _, v, point = min(candidates)
-            self._detour(v, point)
+            _, v, other, point = min(candidates)
+            self._detour(v, point, other)
+
+    def _avoids(self, vehicle_id: int, other: int) -> bool:
+        # Whether the vehicle is on a detour that turns it away from `other`.
+        return self._heads_for(vehicle_id, DETOUR) and other in self._avoided[vehicle_id]
 
     def _live_track(self, vehicle_id: int) -> Track | None:
         # The probe's track of a vehicle still flying, None for a lost or untracked one.
@@ -716,9 +724,16 @@ class SwarmSearch:
         plan = self._plans[vehicle_id]
         return bool(plan) and plan[0].why == why
 
-    def _detour(self, vehicle_id: int, point: tuple[float, float]) -> None:
+    def _detour(self, vehicle_id: int, point: tuple[float, float], other: int) -> None:
+        # A detour from `other` at the head of the plan, in place of one the vehicle is on
+        # (whose vehicles it still avoids).
         north_m, east_m = point
         waypoint = Waypoint(north_m, east_m, self._config.acceptance_radius_m, DETOUR)
+        if self._heads_for(vehicle_id, DETOUR):
+            self._plans[vehicle_id].popleft()
+            self._avoided[vehicle_id].add(other)
+        else:
+            self._avoided[vehicle_id] = {other}
         self._plans[vehicle_id].appendleft(waypoint)
         self._replan.add(vehicle_id)
 

@@ -188,6 +188,32 @@ def test_both_vehicles_of_a_conflict_get_a_detour_at_the_head_of_their_plans() -
     assert strategy.replan_needed() >= {1, 2}
 
 
+def test_a_vehicle_on_a_detour_is_turned_again_for_a_conflict_with_a_third() -> None:
+    # Vehicles 1 and 2 head on, both on their detours (the readings go on straight); then
+    # vehicle 3 crosses vehicle 1's track from the east, to meet it at 24 s. Flying its
+    # detour from vehicle 2 straight, vehicle 1 would not turn for vehicle 3.
+    area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
+    strategy = make_strategy(
+        SearchConfig(area=area, vehicle_ids=(1, 2, 3), seed=1), np.random.default_rng(1)
+    )
+    for t in np.arange(0.0, 12.0, 0.2):
+        strategy.observe_reading(1, t, 500.0 + SPEED_MPS * t, 2000.0, 0.0)
+        strategy.observe_reading(2, t, 3500.0 - SPEED_MPS * t, 2000.0, 0.0)
+    first = strategy.next_waypoints(1, 12.0, 2)[0]
+    assert first.why == "detour"
+    t = 12.0
+    for t in np.arange(12.0, 14.6, 0.2):
+        strategy.observe_reading(1, t, 500.0 + SPEED_MPS * t, 2000.0, 0.0)
+        strategy.observe_reading(2, t, 3500.0 - SPEED_MPS * t, 2000.0, 0.0)
+        strategy.observe_reading(3, t, 1510.0, 2000.0 + SPEED_MPS * (24.0 - t), 0.0)
+    plans = {v: strategy.next_waypoints(v, t, 2) for v in (1, 2, 3)}
+    assert [plans[v][0].why for v in (1, 2, 3)] == ["detour", "detour", "detour"]
+    # Vehicle 1's detour is a new one from where it is now, in place of the first.
+    assert (plans[1][0].north_m, plans[1][0].east_m) != (first.north_m, first.east_m)
+    assert plans[1][0].north_m > 500.0 + SPEED_MPS * t
+    assert plans[1][1].why != "detour"
+
+
 def test_migration_points_differ_and_are_dropped_on_entering_the_area() -> None:
     area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
     ids = (1, 2, 3, 4)
