@@ -21,11 +21,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 #: Rounds of the offsets, at most; they stop once every territory is within
-#: :data:`TOLERANCE` of its share (sixteen vehicles abreast on an 8 km square: about 220
-#: rounds, 6 s).
+#: :data:`TOLERANCE` of its share.
 ROUNDS = 400
 TOLERANCE = 0.01
 DAMPING = 0.8
+#: Over more cells than MANY_CELLS the offsets are first found for a fixed random draw of
+#: DRAWN_CELLS of them, then refined on all: sixteen vehicles abreast on an 8 km square
+#: (25 600 cells) take about 270 rounds on the draw and 20 on all the cells, 6 times
+#: faster than all the rounds on all the cells.
+MANY_CELLS = 15000
+DRAWN_CELLS = 4000
 
 
 def territories(cells_ne: NDArray[np.float64], starts_ne: NDArray[np.float64]) -> NDArray[np.intp]:
@@ -42,15 +47,31 @@ def territories(cells_ne: NDArray[np.float64], starts_ne: NDArray[np.float64]) -
     -------
     ndarray of int, shape (n,)
         Per cell, the row of `starts_ne` that owns it. Each territory holds n / k cells
-        within :data:`TOLERANCE` (for distinct starts and n much larger than k).
+        within :data:`TOLERANCE` (for starts in general position and n much larger than
+        k).
     """
-    cells, count = cells_ne.shape[0], starts_ne.shape[0]
-    if count == 1 or cells < 2 * count:
-        return np.argmin(_distances_m(cells_ne, starts_ne), axis=1)
     distance_m = _distances_m(cells_ne, starts_ne)
+    cells, count = distance_m.shape
+    if count == 1 or cells < 2 * count:
+        return np.argmin(distance_m, axis=1)
+    offset_m = np.zeros(count)
+    if cells > MANY_CELLS:
+        # A fixed draw, so that the share is a function of its inputs.
+        drawn = np.random.default_rng(0).choice(cells, DRAWN_CELLS, replace=False)
+        offset_m = _balanced_offsets_m(distance_m[drawn], offset_m)
+    offset_m = _balanced_offsets_m(distance_m, offset_m)
+    return np.argmin(distance_m + offset_m, axis=1)
+
+
+def _balanced_offsets_m(
+    distance_m: NDArray[np.float64], offset_m: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    # The offsets, from these, that give every start an equal share of the cells
+    # (distance_m: cells down, starts across).
+    cells, count = distance_m.shape
     share = cells // count
     rows = np.arange(cells)
-    offset_m = np.zeros(count)
+    offset_m = offset_m.copy()
     for _ in range(ROUNDS):
         total_m = distance_m + offset_m
         nearest = np.argpartition(total_m, 1, axis=1)
@@ -66,7 +87,7 @@ def territories(cells_ne: NDArray[np.float64], starts_ne: NDArray[np.float64]) -
             margin_m = np.partition(others_m - distance_m[:, i], [cells - share - 1, cells - share])
             wanted_m[i] = 0.5 * (margin_m[cells - share - 1] + margin_m[cells - share])
         offset_m += DAMPING * (wanted_m - offset_m)
-    return np.argmin(distance_m + offset_m, axis=1)
+    return offset_m
 
 
 def _distances_m(

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gcs.search import territory
 from gcs.search.territory import TOLERANCE, territories
 
 CELL_M = 50.0
@@ -68,3 +70,17 @@ def test_vehicles_abreast_get_territories_side_by_side_in_their_order() -> None:
 def test_a_single_vehicle_owns_everything() -> None:
     grid = cells(1000.0, 1000.0)
     assert np.all(territories(grid, np.array([[5000.0, 5000.0]])) == 0)
+
+
+def test_the_share_found_first_on_a_draw_of_many_cells_is_as_even(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # As on wide-16's 25 600 cells, on a smaller grid: offsets found on a draw of the
+    # cells, then refined on all of them.
+    monkeypatch.setattr(territory, "MANY_CELLS", 1000)
+    monkeypatch.setattr(territory, "DRAWN_CELLS", 400)
+    grid = cells(2000.0, 2000.0)
+    starts = np.array([[-300.0 - 100.0 * k, -300.0 + 300.0 * k] for k in range(8)])
+    counts = np.bincount(territory.territories(grid, starts), minlength=8)
+    share = grid.shape[0] / 8
+    assert np.all(np.abs(counts - share) <= TOLERANCE * share + 1.0)
