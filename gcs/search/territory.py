@@ -26,9 +26,9 @@ ROUNDS = 400
 TOLERANCE = 0.01
 DAMPING = 0.8
 #: Over more cells than MANY_CELLS the offsets are first found for a fixed random draw of
-#: DRAWN_CELLS of them, then refined on all: sixteen vehicles abreast on an 8 km square
-#: (25 600 cells) take about 270 rounds on the draw and 20 on all the cells, 6 times
-#: faster than all the rounds on all the cells.
+#: DRAWN_CELLS of them, then refined on all: wide-16's sixteen vehicles on an 8 km square
+#: (25 600 cells) take about 270 rounds on the draw and 20 on all the cells, 2.1 s
+#: against 8.0 s for all the rounds on all the cells.
 MANY_CELLS = 15000
 DRAWN_CELLS = 4000
 
