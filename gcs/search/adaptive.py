@@ -667,7 +667,7 @@ class AdaptiveSearch:
     ) -> tuple[float, float]:
         # The gain and the conflicts of one plan for `vehicle_id`.
         genes = np.asarray([waypoints], dtype=np.float64).reshape(1, -1, 2)
-        planned_s = self._claimed(vehicle_id, self._planned_s(exclude=vehicle_id))
+        planned_s = self._others_s(vehicle_id)
         tracks = self._tracks(exclude=vehicle_id)
         gain, conflicts = self._fitness(start, start_s, genes, planned_s, tracks)
         return float(gain[0]), float(conflicts[0])
@@ -717,7 +717,7 @@ class AdaptiveSearch:
         # The vehicle's population, seeded from its last one (or at random) and evolved
         # against the others' plans; leaves it sorted, with its start and the best one's
         # gain.
-        planned_s = self._claimed(vehicle_id, self._planned_s(exclude=vehicle_id))
+        planned_s = self._others_s(vehicle_id)
         # Random genes go to cells no one else plans for or claims (the vehicle's own
         # territory, a teammate's no longer searched), or any open cell if none is left.
         open_index = np.flatnonzero(np.isinf(planned_s))
@@ -752,10 +752,12 @@ class AdaptiveSearch:
         points = np.array([[starts[v].north_m, starts[v].east_m] for v in ids])
         self._owner = np.asarray(ids)[territories(self._cell_centres, points)]
 
-    def _claimed(self, vehicle_id: int, planned_s: NDArray[np.float64]) -> NDArray[np.float64]:
-        # `planned_s` with every searching teammate's territory that no plan reaches
-        # counted as searched when the teammate could first be there, flying straight from
-        # where it is: taking it gains only the seconds by which it is sooner.
+    def _others_s(self, vehicle_id: int) -> NDArray[np.float64]:
+        # What a plan of `vehicle_id` is judged against, per cell: the earliest time its
+        # teammates' plans or its own issued legs search it (_planned_s), or else, in a
+        # searching teammate's territory, when that teammate could first be there, flying
+        # straight from where it is: taking it gains only the seconds by which it is sooner.
+        planned_s = self._planned_s(exclude=vehicle_id)
         if self._owner is None:
             return planned_s
         flat = planned_s.reshape(-1)
