@@ -219,6 +219,7 @@ class GroundStation(Node):
                 (v, *plan.origin.from_degE7(*plan.origin.to_degE7(*plan.swarm.start_ne(v))))
                 for v in self.expected_ids
             ],
+            layers_m=[(v, layer_offset_m(v, plan.swarm.size)) for v in self.expected_ids],
         )
         self.strategy = make_strategy(self.config, np.random.default_rng(plan.search.seed))
         self.dispatcher = Dispatcher()

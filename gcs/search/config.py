@@ -143,6 +143,12 @@ class SearchConfig:
         Where the mission starts each vehicle (``swarm.entry`` and ``spacing_m``); empty
         if not known. The adaptive search works its start's plans out from them while
         the station is built, before any vehicle flies.
+    layers_m : tuple of (vehicle id, metres)
+        Each vehicle's altitude layer above the mission altitude (:mod:`gcs.layers`);
+        empty: all share one. The conflict probe leaves vehicles a layer apart alone.
+    climb_rate_mps : float
+        The vertical speed the vehicles reach their layers at, m/s (the Puma's default
+        ``CLIMB_RATE_MPS``).
     """
 
     area: Area
@@ -165,6 +171,8 @@ class SearchConfig:
     speed_mps: float = TRIM_SPEED_MPS
     turn_rate_limit_radps: float = 0.07
     starts_ne: tuple[tuple[int, float, float], ...] = ()
+    layers_m: tuple[tuple[int, float], ...] = ()
+    climb_rate_mps: float = 2.5
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -230,13 +238,16 @@ class SearchConfig:
         search: SearchSpec,
         vehicle_ids: Sequence[int],
         starts_ne: Sequence[tuple[int, float, float]] = (),
+        layers_m: Sequence[tuple[int, float]] = (),
     ) -> SearchConfig:
         """Build from a loaded mission's area and search sections (see protocol.mission_file),
-        and where its swarm section starts the vehicles (`starts_ne`, see the class)."""
+        where its swarm section starts the vehicles and the layers they fly (`starts_ne`,
+        `layers_m`, see the class)."""
         return cls(
             area=area,
             vehicle_ids=tuple(vehicle_ids),
             starts_ne=tuple(starts_ne),
+            layers_m=tuple(layers_m),
             strategy=search.strategy,
             seed=search.seed,
             bits_per_axis=search.bits_per_axis,

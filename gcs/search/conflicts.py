@@ -25,6 +25,12 @@ detects, places the detour and says when the encounter is over; the swarm search
 inserts the detour at the head of the vehicle's plan, ahead of what it was doing, and
 drops it once the vehicle is clear (a pinpoint pass is then flown a little later:
 passes offset in time).
+
+Two vehicles on different altitude layers (:mod:`gcs.layers`) are never in conflict once
+both have had the time to climb or descend to their layers from their first report: a
+layer apart, their tracks can cross without them coming within the separation goal, and a
+detour then only costs search time (three pinpointers crossing the same estimate turned
+each other away for minutes). Vehicles that share a layer are probed as ever.
 """
 
 from __future__ import annotations
@@ -122,14 +128,34 @@ def _miss_along(
 
 
 class ConflictProbe:
-    """Tracks from position reports; the pairs in conflict (see the module docstring)."""
+    """Tracks from position reports; the pairs in conflict (see the module docstring).
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    layers_m : mapping of int to float, optional
+        Each vehicle's altitude layer, metres above the mission altitude; a vehicle not
+        in it (or no mapping) shares one layer with every other.
+    climb_rate_mps : float
+        The vertical speed the vehicles change layer at, m/s: a vehicle is taken to be
+        on its layer ``abs(layer) / climb_rate_mps`` seconds after its first report.
+    """
+
+    def __init__(
+        self, layers_m: Mapping[int, float] | None = None, climb_rate_mps: float = 2.5
+    ) -> None:
+        self._layers_m = dict(layers_m or {})
+        self._climb_rate_mps = climb_rate_mps
         self._sample: dict[int, tuple[float, float, float]] = {}
         self._tracks: dict[int, Track] = {}
+        #: First and latest report of each vehicle, seconds (kept when it is lost: it
+        #: flies on at its layer).
+        self._first_s: dict[int, float] = {}
+        self._latest_s: dict[int, float] = {}
 
     def report(self, vehicle_id: int, now_s: float, north_m: float, east_m: float) -> None:
         """A position report; the velocity is updated once a second has passed."""
+        self._first_s.setdefault(vehicle_id, now_s)
+        self._latest_s[vehicle_id] = now_s
         last = self._sample.get(vehicle_id)
         if last is None:
             self._sample[vehicle_id] = (now_s, north_m, east_m)
@@ -158,7 +184,7 @@ class ConflictProbe:
         if vehicle_id not in self._tracks:
             return True
         for other in self._tracks:
-            if other == vehicle_id:
+            if other == vehicle_id or self.layered_apart(vehicle_id, other):
                 continue
             t, d = self._approach(vehicle_id, other, intents or {})
             if 0.0 < t <= HORIZON_S and d < CLEAR_FACTOR * CONFLICT_M:
@@ -178,12 +204,24 @@ class ConflictProbe:
         pairs = []
         for k, a in enumerate(ids):
             for b in ids[k + 1 :]:
+                if self.layered_apart(a, b):
+                    continue
                 ta, tb = self._tracks[a], self._tracks[b]
                 t, d = self._approach(a, b, intents or {})
                 now_m = math.hypot(tb.north_m - ta.north_m, tb.east_m - ta.east_m)
                 if 0.0 < t <= HORIZON_S and d < CONFLICT_M <= now_m:
                     pairs.append((a, b))
         return pairs
+
+    def layered_apart(self, a: int, b: int) -> bool:
+        """Whether vehicles `a` and `b` fly different layers and both have reached theirs."""
+        layer_a, layer_b = self._layers_m.get(a), self._layers_m.get(b)
+        if layer_a is None or layer_b is None or layer_a == layer_b:
+            return False
+        return all(
+            self._latest_s[v] - self._first_s[v] >= abs(self._layers_m[v]) / self._climb_rate_mps
+            for v in (a, b)
+        )
 
     def turn_side(
         self, vehicle_id: int, other: int, intents: Mapping[int, NDArray[np.float64]]

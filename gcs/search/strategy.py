@@ -218,7 +218,7 @@ class SwarmSearch:
         self._events: list[SearchEvent] = []
         self._exhaustion_reported = False
         self._handover = HandoverDelay(config.role_handover_s)
-        self._probe = ConflictProbe()
+        self._probe = ConflictProbe(dict(config.layers_m), config.climb_rate_mps)
         self._probed_s = -math.inf
         # Per vehicle on a detour, the vehicles its detour turns it away from.
         self._avoided: dict[int, set[int]] = {}

@@ -173,6 +173,50 @@ def test_a_conflict_is_two_tracks_closing_nearer_than_the_limit() -> None:
     assert north_m > track.north_m and east_m > track.east_m + CONFLICT_M
 
 
+@pytest.mark.parametrize(
+    ("layers_m", "since_s", "conflict"),
+    [
+        ({1: -55.0, 2: 55.0}, 22.0, False),  # a layer apart, both there: no conflict
+        ({1: -55.0, 2: 55.0}, 21.0, True),  # still climbing to their layers (2.5 m/s)
+        ({1: -55.0, 2: -55.0}, 100.0, True),  # one layer: probed as ever
+        ({1: -55.0}, 100.0, True),  # vehicle 2's layer unknown: taken to share it
+    ],
+)
+def test_vehicles_a_layer_apart_are_in_conflict_only_until_they_reach_their_layers(
+    layers_m: dict[int, float], since_s: float, conflict: bool
+) -> None:
+    # Head on, 2 km apart (straight on they meet in 24 s), `since_s` after each was
+    # first heard.
+    probe = ConflictProbe(layers_m, climb_rate_mps=2.5)
+    for v in (1, 2):
+        probe.report(v, 0.0, 0.0, 0.0)
+    for t, k in ((since_s - 1.0, 0.0), (since_s, 1.0)):
+        probe.report(1, t, SPEED_MPS * k, 0.0)
+        probe.report(2, t, 2000.0 - SPEED_MPS * k, 0.0)
+    assert (probe.conflicts() == [(1, 2)]) is conflict
+    assert probe.clear(1) is not conflict
+    assert probe.layered_apart(1, 2) is not conflict
+
+
+def test_a_detour_ends_once_the_two_vehicles_are_on_their_layers() -> None:
+    # Head on from 3.5 km: within the horizon from 12 s, while still climbing to layers a
+    # layer apart (reached at 22 s); they fly on at each other (975 m apart at 30 s), and
+    # the detours end.
+    area = Area(north_m=(0.0, 5000.0), east_m=(0.0, 4000.0))
+    config = SearchConfig(area=area, vehicle_ids=(1, 2), seed=1, layers_m=((1, -55.0), (2, 55.0)))
+    strategy = make_strategy(config, np.random.default_rng(1))
+
+    def fly(t0_s: float, t1_s: float) -> dict[int, str]:
+        t = t0_s
+        for t in np.arange(t0_s, t1_s, 0.2):
+            strategy.observe_reading(1, t, 750.0 + SPEED_MPS * t, 2000.0, 0.0)
+            strategy.observe_reading(2, t, 4250.0 - SPEED_MPS * t, 2000.0, 0.0)
+        return {v: strategy.next_waypoints(v, t, 2)[0].why for v in (1, 2)}
+
+    assert fly(0.0, 21.0) == {1: "detour", 2: "detour"}
+    assert fly(21.0, 30.0) == {1: "search", 2: "search"}
+
+
 def test_both_vehicles_of_a_conflict_get_a_detour_at_the_head_of_their_plans() -> None:
     area = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
     strategy = make_strategy(
