@@ -27,7 +27,8 @@ drops it once the vehicle is clear (a pinpoint pass is then flown a little later
 passes offset in time).
 
 Two vehicles on different altitude layers (:mod:`gcs.layers`) are never in conflict once
-both have had the time to climb or descend to their layers from their first report: a
+both have had the time to climb or descend to their layers from their first report (with
+a slack for a first mission a lossy link delays): a
 layer apart, their tracks can cross without them coming within the separation goal, and a
 detour then only costs search time (three pinpointers crossing the same estimate turned
 each other away for minutes). Vehicles that share a layer are probed as ever.
@@ -58,6 +59,10 @@ DETOUR_ANGLE_RAD = math.radians(45.0)
 #: this many times :data:`CONFLICT_M` (hysteresis: turning back must not make a new
 #: conflict at once).
 CLEAR_FACTOR = 2.0
+#: Slack on the time a vehicle takes to reach its layer, seconds: its climb starts when
+#: its first mission arrives, which a lossy link delays (each lost message of the upload
+#: costs a 1.5 s timeout), not at its first report.
+LAYER_SLACK_S = 30.0
 #: Least interval between two velocity samples, seconds.
 SAMPLE_S = 1.0
 #: An intent gives a vehicle's position every this many seconds from its last report,
@@ -137,7 +142,8 @@ class ConflictProbe:
         in it (or no mapping) shares one layer with every other.
     climb_rate_mps : float
         The vertical speed the vehicles change layer at, m/s: a vehicle is taken to be
-        on its layer ``abs(layer) / climb_rate_mps`` seconds after its first report.
+        on its layer ``abs(layer) / climb_rate_mps`` plus :data:`LAYER_SLACK_S` seconds
+        after its first report.
     """
 
     def __init__(
@@ -219,7 +225,8 @@ class ConflictProbe:
         if layer_a is None or layer_b is None or layer_a == layer_b:
             return False
         return all(
-            self._latest_s[v] - self._first_s[v] >= abs(self._layers_m[v]) / self._climb_rate_mps
+            self._latest_s[v] - self._first_s[v]
+            >= abs(self._layers_m[v]) / self._climb_rate_mps + LAYER_SLACK_S
             for v in (a, b)
         )
 

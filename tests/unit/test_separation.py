@@ -24,6 +24,7 @@ from gcs.search.conflicts import (
     HORIZON_S,
     INTENT_SAMPLES,
     INTENT_STEP_S,
+    LAYER_SLACK_S,
     ConflictProbe,
     Track,
     closest_approach_along,
@@ -176,8 +177,9 @@ def test_a_conflict_is_two_tracks_closing_nearer_than_the_limit() -> None:
 @pytest.mark.parametrize(
     ("layers_m", "since_s", "conflict"),
     [
-        ({1: -55.0, 2: 55.0}, 22.0, False),  # a layer apart, both there: no conflict
-        ({1: -55.0, 2: 55.0}, 21.0, True),  # still climbing to their layers (2.5 m/s)
+        # A layer apart, both there (22 s at 2.5 m/s, and the slack): no conflict.
+        ({1: -55.0, 2: 55.0}, 22.0 + LAYER_SLACK_S, False),
+        ({1: -55.0, 2: 55.0}, 21.0 + LAYER_SLACK_S, True),  # maybe still on the way
         ({1: -55.0, 2: -55.0}, 100.0, True),  # one layer: probed as ever
         ({1: -55.0}, 100.0, True),  # vehicle 2's layer unknown: taken to share it
     ],
@@ -199,22 +201,22 @@ def test_vehicles_a_layer_apart_are_in_conflict_only_until_they_reach_their_laye
 
 
 def test_a_detour_ends_once_the_two_vehicles_are_on_their_layers() -> None:
-    # Head on from 3.5 km: within the horizon from 12 s, while still climbing to layers a
-    # layer apart (reached at 22 s); they fly on at each other (975 m apart at 30 s), and
-    # the detours end.
-    area = Area(north_m=(0.0, 5000.0), east_m=(0.0, 4000.0))
+    # Head on from 5.9 km: within the horizon from 40 s, while maybe still on the way to
+    # layers a layer apart (there 22 s in, and the 30 s slack); they fly on at each other
+    # (1 km apart at 58 s), and the detours end.
+    area = Area(north_m=(0.0, 7000.0), east_m=(0.0, 4000.0))
     config = SearchConfig(area=area, vehicle_ids=(1, 2), seed=1, layers_m=((1, -55.0), (2, 55.0)))
     strategy = make_strategy(config, np.random.default_rng(1))
 
     def fly(t0_s: float, t1_s: float) -> dict[int, str]:
         t = t0_s
         for t in np.arange(t0_s, t1_s, 0.2):
-            strategy.observe_reading(1, t, 750.0 + SPEED_MPS * t, 2000.0, 0.0)
-            strategy.observe_reading(2, t, 4250.0 - SPEED_MPS * t, 2000.0, 0.0)
+            strategy.observe_reading(1, t, 500.0 + SPEED_MPS * t, 2000.0, 0.0)
+            strategy.observe_reading(2, t, 6400.0 - SPEED_MPS * t, 2000.0, 0.0)
         return {v: strategy.next_waypoints(v, t, 2)[0].why for v in (1, 2)}
 
-    assert fly(0.0, 21.0) == {1: "detour", 2: "detour"}
-    assert fly(21.0, 30.0) == {1: "search", 2: "search"}
+    assert fly(0.0, 51.0) == {1: "detour", 2: "detour"}
+    assert fly(51.0, 58.0) == {1: "search", 2: "search"}
 
 
 def test_both_vehicles_of_a_conflict_get_a_detour_at_the_head_of_their_plans() -> None:
