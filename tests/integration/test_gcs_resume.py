@@ -139,9 +139,13 @@ def test_killed_station_resumes_the_search_and_pinpoints_the_target(tmp_path: Pa
 
     # Each vehicle goes on from the item its mission was flying to (the items before it
     # are behind it; an item the rebuilt plan no longer holds, from an upload the kill
-    # cut short, is replaced), and no plan after the restart ignores the ground
-    # searched before the kill: a new search point keeps the taboo radius from every
-    # reading then (a sweep point: the scan radius).
+    # cut short, is replaced; only a detour, which no PlanExtended lists, may be put
+    # ahead of it, for a conflict the restarted probe calls), and no plan after the
+    # restart ignores the ground searched before the kill: a new search point keeps the
+    # taboo radius from every reading then (a sweep point: the scan radius).
+    planned_ne = [
+        [w["north_m"], w["east_m"]] for r in of("PlanExtended", after) for w in r["waypoints"]
+    ]
     for held in of("MissionDownloaded", rest):
         sid = held["system_id"]
         (first_plan, *_) = [r for r in rest if r["kind"] == "PlanSent" and r["system_id"] == sid]
@@ -149,7 +153,9 @@ def test_killed_station_resumes_the_search_and_pinpoints_the_target(tmp_path: Pa
         items, current = held["waypoints_ne"], held["current_seq"]
         sent = first_plan["waypoints_ne"]
         assert not [p for p in items[:current] if p in sent]
-        assert items[current] not in sent or sent[0] == items[current]
+        if items[current] in sent:
+            ahead = sent[: sent.index(items[current])]
+            assert not [p for p in ahead if p in planned_ne or p in items], (sent, items)
     seen_ne = [(r["north_m"], r["east_m"]) for r in of("SensorReading", before)]
     new_points = [w for r in of("PlanExtended", rest) for w in r["waypoints"]]
     assert any(w["why"] == "search" for w in new_points)
