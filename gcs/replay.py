@@ -78,7 +78,7 @@ class _Search:
                 pinpointed=False,
                 first_detected_s=record["now_s"],
             )
-        elif kind == "DetectionRejected":
+        elif kind in ("DetectionRejected", "DetectionMerged"):
             self.targets.pop(record["target_id"], None)
         elif kind in ("EstimateUpdate", "Pinpointed") and record["target_id"] in self.targets:
             known = self.targets[record["target_id"]]

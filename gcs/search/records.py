@@ -111,6 +111,20 @@ class DetectionRejected(_Event):
 
 
 @dataclass(frozen=True)
+class DetectionMerged(_Event):
+    """A detection whose estimate came to lie on a target already pinpointed: the same
+    target found again, dropped as :class:`DetectionRejected` is (``distance_m`` between
+    the two estimates, ``sigma_m`` this one's uncertainty, metres)."""
+
+    kind: ClassVar[str] = "detection_merged"
+    now_s: float
+    target_id: int
+    into_target_id: int
+    distance_m: float
+    sigma_m: float
+
+
+@dataclass(frozen=True)
 class TargetQueued(_Event):
     """A target detected while the pinpointers are busy goes on the to-do list."""
 
@@ -209,6 +223,7 @@ SearchEvent = (
     Detection
     | DetectionConfirmed
     | DetectionRejected
+    | DetectionMerged
     | TargetQueued
     | BestGuessUpdate
     | EstimateUpdate

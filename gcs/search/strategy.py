@@ -25,6 +25,13 @@ nearest searching vehicle (role ``confirm t<id>``) flies straight over its best 
 and on for the detection range. A look that brings no positive reading on it, or the
 last look, rejects it: it claims no more readings, is no target, and its vehicle
 returns to the search; the readings taken there still count as searched ground.
+
+A detection whose estimate comes to lie within one target radius of a target already
+pinpointed, its uncertainty included, is that target found again (a noisy reading far
+from it started the detection, whose fit then drew the readings of the pinpointed
+target): it is merged, dropped as a rejected one is. Two targets that close overlap over
+most of their area, and the fitness, the best overlap, cannot tell them apart. Before,
+such a twin held the pinpointers for minutes and was reported as a second target.
 """
 
 from __future__ import annotations
@@ -53,6 +60,7 @@ from gcs.search.records import (
     AreaExhausted,
     Detection,
     DetectionConfirmed,
+    DetectionMerged,
     DetectionRejected,
     EnteredArea,
     Pinpointed,
@@ -478,6 +486,8 @@ class SwarmSearch:
         if update is None:
             return
         self._events.append(update)
+        if self._merge_twin(track, now_s):
+            return
         if track.meets_pinpoint_criterion():
             track.pinpointed_s = now_s
             north_m, east_m = track.centre()
@@ -494,6 +504,29 @@ class SwarmSearch:
             self._note_exhaustion(now_s)
         elif track is self._active and (self._passes_at_once or track.good_for_passes()):
             self._drop_stale_passes(track)
+
+    def _merge_twin(self, track: TargetTrack, now_s: float) -> bool:
+        """Drop `track` if its estimate lies on a target already pinpointed (see the module
+        docstring); whether it was."""
+        centre, sigma_m = track.centre(), track.sigma_m()
+        for other in self._tracks:
+            if other is track or other.pinpointed_s is None:
+                continue
+            distance_m = math.dist(centre, other.centre())
+            if distance_m + sigma_m <= self._config.target_radius_m:
+                track.rejected = True
+                self._events.append(
+                    DetectionMerged(now_s, track.target_id, other.target_id, distance_m, sigma_m)
+                )
+                for v in [v for v, look in self._looks.items() if look.track is track]:
+                    self._set_role(v, SEARCH, now_s, f"t{track.target_id} merged")
+                if track in self._todo:
+                    self._todo.remove(track)
+                if track is self._active:
+                    self._active = None
+                    self._assign(now_s, f"t{track.target_id} merged")
+                return True
+        return False
 
     def _drop_stale_passes(self, track: TargetTrack) -> None:
         # Pinpoint points planned before the estimate was good, or from an estimate that

@@ -30,6 +30,7 @@ FEED_KINDS = frozenset(
         "Detection",
         "DetectionConfirmed",
         "DetectionRejected",
+        "DetectionMerged",
         "TargetQueued",
         "Pinpointed",
         "RoleChange",

@@ -12,23 +12,33 @@ import itertools
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from gcs.launcher import fly_lockstep
 from gcs.run_log import event_record
 from gcs.search import SearchConfig, SearchStrategy, make_strategy
 from gcs.search.baselines import LawnmowerSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
-from gcs.search.records import Detection, DetectionConfirmed, Pinpointed, RoleChange
+from gcs.search.records import (
+    Detection,
+    DetectionConfirmed,
+    DetectionMerged,
+    Pinpointed,
+    RoleChange,
+)
 from geometry.circles import fitness
-from protocol.mission_file import Area
+from protocol.mission_file import Area, load_mission
 
 AREA = Area(north_m=(0.0, 4000.0), east_m=(0.0, 4000.0))
 #: The turning radius the searches plan with (721 m).
 TURN_RADIUS_M = SearchConfig(area=AREA, vehicle_ids=(1,)).turn_radius_m
 PAPER_TARGET = (2600.0, 2900.0)
+ROOT = Path(__file__).resolve().parents[2]
 SPEED_MPS = 42.08
 DT_S = 0.2
 # Mission seconds a lost vehicle keeps its role (SearchConfig.role_handover_s), and a step.
@@ -588,3 +598,23 @@ def test_missed_readings_do_not_lose_the_target() -> None:
     # threshold, 0.3) pull it: measured 33 m off, where the exact sensor's run is under
     # 1 m (see the README, "Robust fit").
     assert error_m(estimate, PAPER_TARGET) < 50.0
+
+
+def test_a_detection_whose_estimate_lands_on_a_pinpointed_target_is_merged_into_it() -> None:
+    # The noisy sensor's seed 30 (lockstep): target 1 pinpointed at 194 s; a detection
+    # started by a noisy reading 850 m away at 94 s fits its way onto target 1, and was
+    # confirmed at 289 s, held the pinpointers to 573 s and was reported as a second
+    # target. Now it is merged at 285 s, before its confirmation.
+    mission = load_mission(ROOT / "missions" / "paper-random-noisy.yaml")
+    mission = replace(mission, search=replace(mission.search, time_limit_s=300.0))
+    events: list = []
+    flight = fly_lockstep(mission, seed=30, on_event=lambda t, event: events.append(event))
+    (pinned,) = [e for e in events if isinstance(e, Pinpointed)]
+    (merged,) = [e for e in events if isinstance(e, DetectionMerged)]
+    assert merged.into_target_id == pinned.target_id != merged.target_id
+    assert merged.distance_m + merged.sigma_m <= mission.search.target_radius_m
+    assert not [
+        e for e in events if isinstance(e, DetectionConfirmed) and e.target_id == merged.target_id
+    ]
+    known = [t.target_id for t in flight.station.strategy.targets()]
+    assert pinned.target_id in known and merged.target_id not in known
