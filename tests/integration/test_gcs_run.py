@@ -291,11 +291,12 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     tmp_path: Path,
 ) -> None:
     """`search.strategy: adaptive` over real UDP: the fleet as a process, the paper's set-up
-    cut to 400 s (the lockstep run of seed 1 detects at 79 s and pinpoints at 249 s). The
+    cut to 400 s (the lockstep run of seed 1 detects at 79 s and pinpoints at 166 s). The
     station works the start's plans out while it is built, before it starts the fleet
     (about 9 s here): when it planned with the fleet flying, runs beside busy cores
     pinpointed at 200 to 308 s or not by 400 s. Over UDP at speedup 5 in two fresh-clone
-    suites it pinpointed at 166 and 272 s."""
+    suites it pinpointed at 166 and 272 s (before the probe left vehicles a layer apart
+    alone)."""
     mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
     done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 240)
