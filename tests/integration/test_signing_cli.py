@@ -186,10 +186,13 @@ def test_an_unkeyed_station_ends_a_run_with_a_keyed_fleet_with_the_reason(
 
 
 def test_gcs_run_with_a_key_pinpoints_the_paper_target_over_udp(tmp_path: Path) -> None:
-    # The paper's mission cut to 600 s: the target is pinpointed by about 200 s over UDP,
-    # after every vehicle's uploads and the pinpointers' passes, all signed. (Flying on to
-    # full coverage, 1200 s, would add nothing signed that was not signed before.)
-    mission = write_mission(tmp_path, paper_variant(time_limit_s=600))
+    # The paper's mission cut to 900 s: the target is pinpointed after every vehicle's
+    # uploads and the pinpointers' passes, all signed. (Flying on to full coverage, about
+    # 1200 s, would add nothing signed that was not signed before.) Over UDP the timing
+    # draws the search's path as a seed does, and `paper` pinpoints by 600 s in 99 seeds
+    # of 100 in lockstep; beside a busy core its uploads wait longer (one run detected at
+    # 192 s and pinpointed at 420 s), so 600 s failed now and then.
+    mission = write_mission(tmp_path, paper_variant(time_limit_s=900))
     out = tmp_path / "run"
     done = run_gcs(
         ["run", str(mission), "--out", str(out), "--speedup", f"{SPEEDUP:g}",
