@@ -149,6 +149,10 @@ async def serve(
                     break
                 if not station.fleet.vehicles and now - start > wait_s:
                     host, port = endpoint.local_address
+                    if status is not None:
+                        # The last status first, as at any end: refusals that came
+                        # after the previous one are shown there, not only in the error.
+                        print(station.status_line(), file=status, flush=True)
                     raise NoFleet(
                         f"no vehicle heard on {host}:{port} within {wait_s:g} s{_refusals(station)}"
                     )

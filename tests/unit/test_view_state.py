@@ -22,6 +22,9 @@ from gcs.web.server import ViewServer
 from protocol.mission_file import load_mission
 from tests.fleet_process import ROOT
 
+#: Mission time of the snapshot the tests read, seconds: the paper mission's target is
+#: pinpointed before it.
+SNAPSHOT_S = 400.0
 VEHICLE_FIELDS = {
     "system_id": int,
     "online": bool,
@@ -60,9 +63,9 @@ def is_a(value: Any, kind: Any) -> bool:
 
 @pytest.fixture(scope="module")
 def served() -> tuple[dict[str, Any], list[dict[str, Any]], Any]:
-    """``/api/state`` of the paper mission 300 s in (a target pinpointed by then)."""
+    """``/api/state`` of the paper mission SNAPSHOT_S in (its target pinpointed at 332 s)."""
     mission = load_mission(ROOT / "missions" / "paper.yaml")
-    mission = replace(mission, search=replace(mission.search, time_limit_s=300.0))
+    mission = replace(mission, search=replace(mission.search, time_limit_s=SNAPSHOT_S))
     logged: list[tuple[float, Any]] = []
     flight = fly_lockstep(mission, on_event=lambda t, e: logged.append((t, e)))
     live = LiveView(flight.station)
@@ -107,7 +110,7 @@ def test_api_state_has_every_field_with_its_type(served: Any) -> None:
 
 def test_api_state_units_agree_with_the_mission(served: Any) -> None:
     state, _, mission = served
-    assert state["mission_time_s"] == pytest.approx(300.0, abs=1.0)
+    assert state["mission_time_s"] == pytest.approx(SNAPSHOT_S, abs=1.0)
     for vehicle in state["vehicles"]:
         lat_deg, lon_deg = mission.origin.to_geodetic(vehicle["north_m"], vehicle["east_m"])
         assert vehicle["lat_deg"] == pytest.approx(lat_deg, abs=1e-6)
@@ -120,7 +123,7 @@ def test_api_state_units_agree_with_the_mission(served: Any) -> None:
         assert vehicle["online"] and 0.0 <= vehicle["last_heard_s"] <= 3.0
     target = state["targets"][0]
     assert math.hypot(target["north_m"] - 2600.0, target["east_m"] - 2900.0) < 50.0
-    assert target["pinpointed"] and 0.0 < target["first_detected_s"] < 300.0
+    assert target["pinpointed"] and 0.0 < target["first_detected_s"] < SNAPSHOT_S
 
 
 def test_api_state_events_are_the_newest_50_of_events_jsonl(served: Any) -> None:
