@@ -496,11 +496,7 @@ class SwarmSearch:
                     now_s, track.target_id, north_m, east_m, track.sigma_m(), track.n_positive
                 )
             )
-            if track in self._todo:
-                self._todo.remove(track)
-            if track is self._active:
-                self._active = None
-                self._assign(now_s, f"t{track.target_id} pinpointed")
+            self._retire(track, now_s, f"t{track.target_id} pinpointed")
             self._note_exhaustion(now_s)
         elif track is self._active and (self._passes_at_once or track.good_for_passes()):
             self._drop_stale_passes(track)
@@ -520,13 +516,18 @@ class SwarmSearch:
                 )
                 for v in [v for v, look in self._looks.items() if look.track is track]:
                     self._set_role(v, SEARCH, now_s, f"t{track.target_id} merged")
-                if track in self._todo:
-                    self._todo.remove(track)
-                if track is self._active:
-                    self._active = None
-                    self._assign(now_s, f"t{track.target_id} merged")
+                self._retire(track, now_s, f"t{track.target_id} merged")
                 return True
         return False
+
+    def _retire(self, track: TargetTrack, now_s: float, reason: str) -> None:
+        # A target no pinpointer needs any more (pinpointed, merged): off the to-do list,
+        # and, were it the one flown to, its team goes to the next or back to the search.
+        if track in self._todo:
+            self._todo.remove(track)
+        if track is self._active:
+            self._active = None
+            self._assign(now_s, reason)
 
     def _drop_stale_passes(self, track: TargetTrack) -> None:
         # Pinpoint points planned before the estimate was good, or from an estimate that
