@@ -12,6 +12,9 @@ STRATEGIES = ("paper", "adaptive", "lawnmower", "random")
 
 #: The Puma's trim speed (the paper's 81.8 kt), the speed the vehicles search at, m/s.
 TRIM_SPEED_MPS = 42.08
+#: The Puma's default climb-rate limit (``CLIMB_RATE_MPS``), the vertical speed the
+#: vehicles reach their altitude layers at, m/s.
+CLIMB_RATE_MPS = 2.5
 #: The turning circle planned with, as a multiple of speed / turn-rate limit: the heading
 #: filter's lag opens the turn (the vehicle's own reachability check assumes as much).
 TURN_RADIUS_MARGIN = 1.2
@@ -147,8 +150,7 @@ class SearchConfig:
         Each vehicle's altitude layer above the mission altitude (:mod:`gcs.layers`);
         empty: all share one. The conflict probe leaves vehicles a layer apart alone.
     climb_rate_mps : float
-        The vertical speed the vehicles reach their layers at, m/s (the Puma's default
-        ``CLIMB_RATE_MPS``).
+        The vertical speed the vehicles reach their layers at, m/s.
     """
 
     area: Area
@@ -172,7 +174,7 @@ class SearchConfig:
     turn_rate_limit_radps: float = 0.07
     starts_ne: tuple[tuple[int, float, float], ...] = ()
     layers_m: tuple[tuple[int, float], ...] = ()
-    climb_rate_mps: float = 2.5
+    climb_rate_mps: float = CLIMB_RATE_MPS
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:

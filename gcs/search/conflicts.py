@@ -43,6 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.search.config import CLIMB_RATE_MPS
+
 #: Look-ahead over which a CPA counts, seconds. Two Pumas head on close at 84 m/s:
 #: 20 s is 1.7 km, time for a right turn through the 3 s heading lag to open them
 #: by a few hundred metres.
@@ -147,7 +149,7 @@ class ConflictProbe:
     """
 
     def __init__(
-        self, layers_m: Mapping[int, float] | None = None, climb_rate_mps: float = 2.5
+        self, layers_m: Mapping[int, float] | None = None, climb_rate_mps: float = CLIMB_RATE_MPS
     ) -> None:
         self._layers_m = dict(layers_m or {})
         self._climb_rate_mps = climb_rate_mps
@@ -226,8 +228,8 @@ class ConflictProbe:
             return False
         return all(
             self._latest_s[v] - self._first_s[v]
-            >= abs(self._layers_m[v]) / self._climb_rate_mps + LAYER_SLACK_S
-            for v in (a, b)
+            >= abs(layer_m) / self._climb_rate_mps + LAYER_SLACK_S
+            for v, layer_m in ((a, layer_a), (b, layer_b))
         )
 
     def turn_side(
