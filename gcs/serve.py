@@ -133,46 +133,47 @@ async def serve(
             if on_listening is not None:
                 on_listening(endpoint.local_address)
             next_status = start
-            while not station.finished:
-                if stop.is_set():
-                    station.stop(INTERRUPTED)
-                    break
-                now = time.monotonic()
-                exit_status = None if fleet_exit_status is None else fleet_exit_status()
-                if exit_status is not None:
-                    if not station.fleet.vehicles:
-                        raise FleetDied(
-                            f"the fleet process exited with status {exit_status} "
-                            f"before any vehicle was heard{_refusals(station)}"
+            try:
+                while not station.finished:
+                    if stop.is_set():
+                        station.stop(INTERRUPTED)
+                        break
+                    now = time.monotonic()
+                    exit_status = None if fleet_exit_status is None else fleet_exit_status()
+                    if exit_status is not None:
+                        if not station.fleet.vehicles:
+                            raise FleetDied(
+                                f"the fleet process exited with status {exit_status} "
+                                f"before any vehicle was heard{_refusals(station)}"
+                            )
+                        station.stop(FLEET_EXITED)
+                        break
+                    if not station.fleet.vehicles and now - start > wait_s:
+                        host, port = endpoint.local_address
+                        raise NoFleet(
+                            f"no vehicle heard on {host}:{port} within {wait_s:g} s"
+                            f"{_refusals(station)}"
                         )
-                    station.stop(FLEET_EXITED)
-                    break
-                if not station.fleet.vehicles and now - start > wait_s:
-                    host, port = endpoint.local_address
-                    if status is not None:
-                        # The last status first, as at any end: refusals that came
-                        # after the previous one are shown there, not only in the error.
+                    last_heard_s = station.fleet.last_heard_s()
+                    if (
+                        last_heard_s is not None
+                        and not station.fleet.online()
+                        and now - last_heard_s > wait_s
+                    ):
+                        station.stop(FLEET_SILENT)
+                        break
+                    if status is not None and now >= next_status:
+                        next_status = now + STATUS_PERIOD_S
                         print(station.status_line(), file=status, flush=True)
-                    raise NoFleet(
-                        f"no vehicle heard on {host}:{port} within {wait_s:g} s{_refusals(station)}"
-                    )
-                last_heard_s = station.fleet.last_heard_s()
-                if (
-                    last_heard_s is not None
-                    and not station.fleet.online()
-                    and now - last_heard_s > wait_s
-                ):
-                    station.stop(FLEET_SILENT)
-                    break
-                if status is not None and now >= next_status:
-                    next_status = now + STATUS_PERIOD_S
+                    if live is not None:
+                        live.publish()
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(stop.wait(), 0.1)
+            finally:
+                # The last status at any end, an error's too: a refusal that came after
+                # the previous status line is shown there, not only in the error.
+                if status is not None:
                     print(station.status_line(), file=status, flush=True)
-                if live is not None:
-                    live.publish()
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(stop.wait(), 0.1)
-        if status is not None:
-            print(station.status_line(), file=status, flush=True)
     return ServeResult(station, time.monotonic() - start)
 
 
