@@ -61,6 +61,10 @@ DEFAULT_MAX_SLEEP_S = 0.05
 DEFAULT_MAX_CATCH_UP_WALL_S = 0.25
 #: Receive buffer asked of the kernel per socket, bytes (Linux grants up to rmem_max).
 RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+#: Datagrams read in one go when the socket is readable (then other work gets its turn).
+MAX_DATAGRAMS_PER_READ = 64
+#: The largest UDP payload.
+MAX_DATAGRAM_BYTES = 65_535
 
 
 def free_port_block(count: int, host: str = "127.0.0.1") -> int:
@@ -110,12 +114,24 @@ class _Protocol(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple[str | bytes, int]) -> None:
         endpoint = self.endpoint
-        endpoint.counters.datagrams_received += 1
-        source = (str(addr[0]), int(addr[1]))
-        if endpoint.impairment is None:
-            endpoint._on_datagram(data, source)
-        else:
-            endpoint._impaired(endpoint._on_datagram, data, source)
+        endpoint._received(data, addr)
+        # The transport reads one datagram per wake-up of the event loop; a fleet's
+        # telemetry comes in thousands a second, and the loop's round per datagram
+        # cost the station as much as decoding it. What else is waiting is read now.
+        sock = endpoint._sock
+        if sock is None:
+            return
+        for _ in range(MAX_DATAGRAMS_PER_READ - 1):
+            try:
+                data, addr = sock.recvfrom(MAX_DATAGRAM_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                self.error_received(exc)
+                return
+            if endpoint._closed:
+                return
+            endpoint._received(data, addr)
 
     def error_received(self, exc: Exception) -> None:
         self.endpoint.counters.send_errors += 1
@@ -147,7 +163,7 @@ class UdpEndpoint:
         self._transport: asyncio.DatagramTransport | None = None
         self._sock: socket.socket | None = None
         self._task: asyncio.Task[None] | None = None
-        self._wake = asyncio.Event()
+        self._sleeper = _Sleeper()
         self._closed = False
         self.group = group
         """The group serving this endpoint's timers (None: its own pump task)."""
@@ -249,7 +265,7 @@ class UdpEndpoint:
         if self.group is not None:
             self.group._deadline_changed(self.node)
         else:
-            self._wake.set()
+            self._sleeper.wake()
 
     def _send_impaired(self, data: bytes, addr: Address) -> None:
         self._impaired(self._sendto, data, addr)
@@ -290,6 +306,14 @@ class UdpEndpoint:
             self.counters.send_errors += 1
             log.debug("sendto %s failed: %s", addr, exc)
 
+    def _received(self, data: bytes, addr: tuple[str | bytes, int]) -> None:
+        self.counters.datagrams_received += 1
+        source = (str(addr[0]), int(addr[1]))
+        if self.impairment is None:
+            self._on_datagram(data, source)
+        else:
+            self._impaired(self._on_datagram, data, source)
+
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         node = self.node
         before_ok = node.counters.received + node.counters.dropped_by_target
@@ -305,10 +329,13 @@ class UdpEndpoint:
         ):
             self.counters.bad_datagrams += 1
         self.flush()
+        # Wake the timer loop only for a deadline earlier than the one it sleeps for: at
+        # a fleet's telemetry rate, waking it for every datagram cost a third of the
+        # station's time.
         if self.group is not None:
             self.group._deadline_changed(node)
-        else:
-            self._wake.set()
+        elif self._sleeper.sleeping:
+            self._sleeper.deadline_changed(node.get_timer())
 
     async def _pump(self) -> None:
         while not self._closed:
@@ -328,11 +355,8 @@ class UdpEndpoint:
             delay = self.max_sleep_s
             if deadline is not None:
                 delay = min(delay, max(0.0, (deadline - now) / self.time_scale))
-            self._wake.clear()
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._wake.wait(), delay)
+            await self._sleeper.sleep(delay, deadline)
 
-    # -- closing ----------------------------------------------------------------------
     async def close(self) -> None:
         """Stop the pump and close the socket (idempotent)."""
         if self._closed:
@@ -381,8 +405,7 @@ class EndpointGroup:
         self.catch_up_s = max_catch_up_wall_s * time_scale
         self.max_rounds = max_rounds
         self.endpoints: list[UdpEndpoint] = []
-        self._waiter: asyncio.Future[None] | None = None
-        self._planned_s: float | None = None
+        self._sleeper = _Sleeper()
         self._closed = False
 
     async def open(
@@ -444,29 +467,16 @@ class EndpointGroup:
         ``until_s`` is the deadline (clock seconds) the wait is for: a datagram that
         moves a node's deadline earlier than that ends the wait.
         """
-        if self._closed:
-            return
-        loop = asyncio.get_running_loop()
-        waiter: asyncio.Future[None] = loop.create_future()
-        self._waiter, self._planned_s = waiter, until_s
-        handle = loop.call_later(max(0.0, delay_wall_s), _resolve, waiter)
-        try:
-            await waiter
-        finally:
-            handle.cancel()
-            self._waiter = self._planned_s = None
+        if not self._closed:
+            await self._sleeper.sleep(delay_wall_s, until_s)
 
     def wake(self) -> None:
         """End the current ``sleep`` now."""
-        if self._waiter is not None:
-            _resolve(self._waiter)
+        self._sleeper.wake()
 
     def _deadline_changed(self, node: Node) -> None:
-        if self._waiter is None:
-            return
-        deadline = node.get_timer()
-        if deadline is not None and (self._planned_s is None or deadline < self._planned_s):
-            _resolve(self._waiter)
+        if self._sleeper.sleeping:
+            self._sleeper.deadline_changed(node.get_timer())
 
     async def close(self) -> None:
         """Close every endpoint (idempotent)."""
@@ -474,6 +484,43 @@ class EndpointGroup:
         self.wake()
         for ep in self.endpoints:
             await ep.close()
+
+
+class _Sleeper:
+    """A timer loop's wait: ended early by ``wake()``, or by a deadline earlier than its own."""
+
+    def __init__(self) -> None:
+        self._waiter: asyncio.Future[None] | None = None
+        self._until_s: float | None = None
+
+    @property
+    def sleeping(self) -> bool:
+        return self._waiter is not None
+
+    async def sleep(self, delay_wall_s: float, until_s: float | None) -> None:
+        """Wait ``delay_wall_s`` wall seconds for the deadline ``until_s`` (None: no deadline)."""
+        loop = asyncio.get_running_loop()
+        waiter: asyncio.Future[None] = loop.create_future()
+        self._waiter, self._until_s = waiter, until_s
+        handle = loop.call_later(max(0.0, delay_wall_s), _resolve, waiter)
+        try:
+            await waiter
+        finally:
+            handle.cancel()
+            self._waiter = self._until_s = None
+
+    def wake(self) -> None:
+        if self._waiter is not None:
+            _resolve(self._waiter)
+
+    def deadline_changed(self, deadline_s: float | None) -> None:
+        """A node's deadline is now ``deadline_s``: wake if it comes before the wait's."""
+        if (
+            self._waiter is not None
+            and deadline_s is not None
+            and (self._until_s is None or deadline_s < self._until_s)
+        ):
+            _resolve(self._waiter)
 
 
 def _resolve(waiter: asyncio.Future[None]) -> None:
