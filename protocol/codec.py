@@ -14,7 +14,11 @@ transport needs:
   sender's next datagram (``Node`` does). It never raises. Frames that cannot be used (garbage
   bytes, bad CRC, bad length or flags, truncated, unknown message id) are
   counted in ``bad_count`` and skipped; after a bad frame the scan resyncs
-  on the next start-of-frame byte, as MAVLink's C parser does.
+  on the next start-of-frame byte, as MAVLink's C parser does. A frame whose
+  message id is in ``ignored_ids`` (the owner handles no such message) is
+  checked (length, CRC with CRC_EXTRA) and counted in ``ignored_count`` but
+  not unpacked: a station that only logs a vehicle's VFR_HUD and
+  DISTANCE_SENSOR spent a third of its decoding on them.
 
 The frame scan is done here rather than with pymavlink's byte-at-a-time
 ``parse_buffer``; each candidate frame is then checked and unpacked by the
@@ -48,7 +52,8 @@ class Codec:
 
     ``system_id`` and ``component_id`` go into the header of every encoded
     frame. Counters: ``sent_count`` (frames encoded), ``received_count``
-    (frames decoded), ``bad_count`` (unusable frames or garbage runs).
+    (frames decoded), ``bad_count`` (unusable frames or garbage runs),
+    ``ignored_count`` (whole frames of an id in ``ignored_ids``, not decoded).
     """
 
     __slots__ = (
@@ -58,6 +63,8 @@ class Codec:
         "_msg",
         "_unix_time_s",
         "bad_count",
+        "ignored_count",
+        "ignored_ids",
         "received_count",
         "sent_count",
         "signing",
@@ -80,6 +87,9 @@ class Codec:
         self.sent_count = 0
         self.received_count = 0
         self.bad_count = 0
+        self.ignored_count = 0
+        self.ignored_ids: frozenset[int] = frozenset()
+        """Message ids checked and counted but not decoded (empty without fastcrc)."""
 
     def use_signing(self, signing: SigningSession | None) -> None:
         """Sign every frame from now on with ``signing`` (None: stop signing)."""
@@ -191,6 +201,8 @@ class Codec:
         tail = n
         bad_before_tail = 0
         decode = self._decode
+        ignored = self.ignored_ids if _crc16 is not None else None
+        skipped = 0
         while i < n:
             stx = data[i]
             if stx == _STX_V2:
@@ -226,6 +238,17 @@ class Codec:
                 bad += 1
                 i = self._resync(data, i + 1)
                 continue
+            if ignored:
+                msg_id = (
+                    data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+                    if stx == _STX_V2
+                    else data[i + 5]
+                )
+                if msg_id in ignored and _whole_frame(data, i, end, stx, msg_id):
+                    skipped += 1
+                    tail = n
+                    i = end
+                    continue
             try:
                 msg = decode(bytearray(data[i:end]))
             except Exception:
@@ -245,6 +268,8 @@ class Codec:
             tail = n
         if bad:
             self.bad_count += bad
+        if skipped:
+            self.ignored_count += skipped
         self.received_count += len(out)
         return out, tail
 
@@ -258,3 +283,15 @@ class Codec:
         if v1 < 0:
             return v2
         return min(v1, v2)
+
+
+def _whole_frame(data: bytes, start: int, end: int, stx: int, msg_id: int) -> bool:
+    """Whether ``data[start:end]`` is a frame of a known ``msg_id`` with a right CRC."""
+    msgtype = mavlink.mavlink_map.get(msg_id)
+    if msgtype is None or _crc16 is None:
+        return False
+    crc_at = end - 2
+    if stx == _STX_V2 and data[start + 2] & _IFLAG_SIGNED:
+        crc_at -= _SIGNATURE_LEN
+    body = data[start + 1 : crc_at] + bytes((msgtype.crc_extra,))
+    return bool(_crc16(body, 0xFFFF) == (data[crc_at] | data[crc_at + 1] << 8))

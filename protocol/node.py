@@ -104,6 +104,8 @@ class NodeCounters:
     """Frames decoded but addressed to another system or component."""
     duplicates: int = 0
     """Frames dropped as a repeat of the previous frame from the same sender."""
+    ignored: int = 0
+    """Whole frames of a type no service handles: checked and counted, never decoded."""
     unencodable: int = 0
     """Messages a service queued that could not be encoded (dropped)."""
     datagrams_received: int = 0
@@ -190,9 +192,10 @@ class Node:
         self.component_id = component_id
         self.services: list[Microservice] = list(services)
         #: Per message class, the handlers of the services that take it, in service order;
-        #: built for ``_dispatch_services`` services (rebuilt when a service is added).
+        #: built for ``_dispatch_services`` services (rebuilt when a service is added, as
+        #: are the codec's ``ignored_ids``; -1: not built yet).
         self._dispatch: dict[type, tuple[Handler, ...]] = {}
-        self._dispatch_services = len(self.services)
+        self._dispatch_services = -1
         self.peer_timeout_s = peer_timeout_s
         self.accept_any_target = accept_any_target
         self.counters = NodeCounters()
@@ -224,6 +227,7 @@ class Node:
         self.signing = signing
         self._wall_clock = wall_clock
         self.codec.use_signing(signing)
+        self._dispatch_services = -1  # a keyed node ignores nothing (see _unhandled_ids)
 
     # -- inputs ----------------------------------------------------------------
     def receive_datagram(self, data: bytes, addr: Address | None, now_s: float) -> None:
@@ -232,7 +236,12 @@ class Node:
         counters = self.counters
         counters.datagrams_received += 1
         codec = self.codec
+        if len(self.services) != self._dispatch_services:
+            self._dispatch = {}
+            self._dispatch_services = len(self.services)
+            codec.ignored_ids = self._unhandled_ids()
         bad_before = codec.bad_count
+        ignored_before = codec.ignored_count
         if addr is None:
             msgs = codec.decode_datagram(data)
         else:
@@ -247,6 +256,11 @@ class Node:
                     del tails[next(iter(tails))]
                 tails[addr] = bytes(data[end:])
         counters.bad += codec.bad_count - bad_before
+        ignored = codec.ignored_count - ignored_before
+        if ignored:
+            counters.ignored += ignored
+            if addr is not None:
+                self._hear(addr, now_s)  # (an unkeyed node's: every frame makes a peer)
         if self.signing is not None and msgs:
             msgs = self._obeyed(msgs, addr, now_s)
         if not msgs:
@@ -255,9 +269,6 @@ class Node:
             self._hear(addr, now_s)
         my_sys = self.system_id
         comps = self._components
-        if len(self.services) != self._dispatch_services:
-            self._dispatch = {}
-            self._dispatch_services = len(self.services)
         dispatch = self._dispatch
         sources = self._sources
         check = not self.accept_any_target
@@ -292,6 +303,22 @@ class Node:
                 handlers = dispatch[type(msg)] = self._handlers_of(msg)
             for handler in handlers:
                 handler(msg, now_s)
+
+    def _unhandled_ids(self) -> frozenset[int]:
+        """The message ids no service handles (none if one takes every message).
+
+        A keyed node decodes every frame: each signed one moves its stream's timestamp
+        on (replay protection) and makes its sender a peer, whatever its type.
+        """
+        if self.signing is not None or any(
+            type(s).handle_message is not Microservice.handle_message for s in self.services
+        ):
+            return frozenset()
+        return frozenset(
+            msg_id
+            for msg_id, msgtype in mavlink.mavlink_map.items()
+            if not any(hasattr(s, "handle_" + msgtype.msgname.lower()) for s in self.services)
+        )
 
     def _handlers_of(self, msg: MAVLinkMessage) -> tuple[Handler, ...]:
         """The handlers the services have for messages of ``msg``'s type, in service order."""

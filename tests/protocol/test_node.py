@@ -11,6 +11,7 @@ from protocol.codec import Codec
 from protocol.dialect_module import MAVLinkMessage, mavlink
 from protocol.node import MAX_PEERS, MAX_SOURCE_ADDRESSES, MAX_SOURCES, MAX_TAILS, Node
 from protocol.service import Microservice
+from protocol.signing import SigningSession, key_from_text
 
 GCS = ("127.0.0.1", 14550)
 OTHER_GCS = ("127.0.0.1", 14540)
@@ -315,3 +316,61 @@ def test_sources_from_every_system_and_component_stay_capped_and_routing_follows
     assert sum(map(len, node._sources_of_system.values())) == MAX_SOURCES
     assert node.addresses_of(1) == []  # heard longest ago: forgotten
     assert node.addresses_of(254, 240) == [("10.0.0.1", 254 << 8 | 240)]
+
+
+def vfr_hud() -> MAVLinkMessage:
+    return mavlink.MAVLink_vfr_hud_message(40.0, 40.0, 90, 50, 1228.65, 0.0)
+
+
+def test_a_frame_no_service_handles_is_counted_and_makes_a_peer_but_is_not_decoded(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    log: list[str] = []
+    node = Node(255, 190, [Heartbeats(log, "a")])
+    vehicle = Codec(1, 1)
+    node.receive_datagram(vehicle.encode(heartbeat()), AUTOPILOT, 0.0)
+    decoded: list[int] = []
+    real_decode = node.codec._decode
+
+    def counting_decode(frame: bytearray) -> MAVLinkMessage:
+        decoded.append(frame[7])
+        return real_decode(frame)
+
+    monkeypatch.setattr(node.codec, "_decode", counting_decode)
+    datagram = vehicle.encode(vfr_hud()) + vehicle.encode(heartbeat())
+    node.receive_datagram(datagram, OTHER_GCS, 1.0)
+    assert decoded == [mavlink.MAVLINK_MSG_ID_HEARTBEAT]  # the VFR_HUD was only checked
+    assert log == ["a", "a"]
+    assert (node.counters.ignored, node.counters.received, node.counters.bad) == (1, 2, 0)
+    node.receive_datagram(vehicle.encode(vfr_hud()), COMPANION, 2.0)
+    assert set(node.peers) == {AUTOPILOT, OTHER_GCS, COMPANION}
+
+
+def test_an_ignored_frame_with_a_bad_crc_is_bad_and_the_frame_behind_it_still_comes() -> None:
+    log: list[str] = []
+    node = Node(255, 190, [Heartbeats(log, "a")])
+    vehicle = Codec(1, 1)
+    hud = bytearray(vehicle.encode(vfr_hud()))
+    hud[-1] ^= 0xFF
+    node.receive_datagram(bytes(hud) + vehicle.encode(heartbeat()), AUTOPILOT, 0.0)
+    assert log == ["a"]
+    assert node.counters.ignored == 0 and node.counters.bad >= 1
+
+
+def test_a_service_added_later_gets_the_type_that_was_ignored_before() -> None:
+    node = Node(255, 190, [Heartbeats([], "a")])
+    vehicle = Codec(1, 1)
+    node.receive_datagram(vehicle.encode(vfr_hud()), AUTOPILOT, 0.0)
+    everything = Recorder()
+    node.add_service(everything)
+    node.receive_datagram(vehicle.encode(vfr_hud()), AUTOPILOT, 0.1)
+    assert [m.get_type() for m in everything.seen] == ["VFR_HUD"]
+    assert node.counters.ignored == 1
+
+
+def test_a_keyed_node_ignores_nothing() -> None:
+    key = key_from_text("ignore")
+    node = Node(255, 190, [Heartbeats([], "a")], signing=SigningSession(key))
+    vehicle = Codec(1, 1, SigningSession(key))
+    node.receive_datagram(vehicle.encode(vfr_hud(), 1.8e9), AUTOPILOT, 0.0)
+    assert node.counters.ignored == 0 and node.counters.signed == 1
