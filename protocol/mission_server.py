@@ -10,8 +10,12 @@ cancellation, a timeout or a restart leaves the stored mission as it was.
 Items come in order: a duplicate (seq already received) is dropped, an item
 ahead of the expected one is dropped and the expected one requested again.
 The server re-sends its ``MISSION_REQUEST_INT`` every ``item_timeout_s`` and
-gives up after ``retries`` re-sends with ``MISSION_ACK`` OPERATION_CANCELLED;
-once it has measured round trips to the GCS (a request sent once, its item
+gives up with ``MISSION_ACK`` OPERATION_CANCELLED once nothing of the upload
+(an item, any item, or its ``MISSION_COUNT``) has come from the GCS for
+``upload_timeout_s``, 5 s as PX4's mission manager (ArduPilot waits 8 s). A
+count of re-sends would be a budget of 1.25 s: a station on a busy machine
+that answered each request 1 s late had every upload cancelled, though every
+item came. Once it has measured round trips to the GCS (a request sent once, its item
 back), it waits the retransmission timeout of :mod:`protocol.rtt` instead, at
 least ``item_timeout_s`` and at most six times it (the protocol's 1.5 s at
 the default): over a link slower than 250 ms each request was re-sent before
@@ -129,6 +133,8 @@ class _Upload:
     items: list[MissionItem] = field(default_factory=list)
     deadline_s: float = 0.0
     resends: int = 0
+    #: When the GCS last sent anything of this upload (its count, an item).
+    heard_s: float = 0.0
     #: When the request awaiting its item was sent, if sent once (Karn: else None).
     sent_once_s: float | None = None
 
@@ -145,11 +151,12 @@ class MissionServer(Microservice):
     ``system_id``/``component_id`` are the vehicle's own: messages addressed
     to another system or component are ignored (target 0 is everyone,
     component 1 the autopilot). ``capacity`` is the most items a mission may
-    hold (more gets NO_SPACE). ``item_timeout_s`` and ``retries`` drive the
-    re-sending of ``MISSION_REQUEST_INT`` during an upload (protocol defaults
-    250 ms, 5). ``current_interval_s`` is the period of the ``MISSION_CURRENT``
-    broadcast (None: only on change, leaving the stream to a scheduler that
-    calls :meth:`mission_current_message`).
+    hold (more gets NO_SPACE). ``item_timeout_s`` is the wait before a
+    ``MISSION_REQUEST_INT`` is sent again during an upload (the protocol's 250 ms),
+    ``upload_timeout_s`` the silence of the GCS after which the upload is given up
+    (5 s), both in the server's clock. ``current_interval_s`` is the period of the
+    ``MISSION_CURRENT`` broadcast (None: only on change, leaving the stream to a
+    scheduler that calls :meth:`mission_current_message`).
     """
 
     def __init__(
@@ -161,7 +168,7 @@ class MissionServer(Microservice):
         rules: ItemRules | None = None,
         store: MissionStore | None = None,
         item_timeout_s: float = 0.25,
-        retries: int = 5,
+        upload_timeout_s: float = 5.0,
         current_interval_s: float | None = 1.0,
     ) -> None:
         super().__init__()
@@ -171,7 +178,7 @@ class MissionServer(Microservice):
         self.rules = rules if rules is not None else ItemRules()
         self.store: MissionStore = store if store is not None else MemoryMissionStore()
         self.item_timeout_s = item_timeout_s  # (also makes self.rtt)
-        self.retries = retries
+        self.upload_timeout_s = upload_timeout_s
         self.current_interval_s = current_interval_s
         self.mission_state = mavlink.MISSION_STATE_UNKNOWN
         self._items: tuple[MissionItem, ...] = tuple(self.store.load())
@@ -290,7 +297,7 @@ class MissionServer(Microservice):
         up = self._upload
         if up is None or now_s < up.deadline_s:
             return
-        if up.resends >= self.retries:
+        if now_s - up.heard_s >= self.upload_timeout_s:
             self._fail_upload(mavlink.MAV_MISSION_OPERATION_CANCELLED, tell_peer=True)
             return
         up.resends += 1
@@ -323,7 +330,7 @@ class MissionServer(Microservice):
             self._commit((), 0)
             self._ack(peer, mavlink.MAV_MISSION_ACCEPTED)
             return
-        self._upload = _Upload(peer=peer, count=count)
+        self._upload = _Upload(peer=peer, count=count, heard_s=now_s)
         self._request(self._upload, now_s)
 
     def handle_mission_item_int(self, msg: MAVLinkMessage, now_s: float) -> None:
@@ -351,6 +358,7 @@ class MissionServer(Microservice):
             return
         if _mission_type(msg) != MISSION:
             return
+        up.heard_s = now_s
         expected = len(up.items)
         if seq < expected:
             return  # duplicate of an item we hold

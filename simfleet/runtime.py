@@ -101,9 +101,11 @@ async def serve_fleet(host: FleetHost, options: UpOptions, stop: asyncio.Event) 
             # Peers heartbeat at 1 Hz of *their* clock, the wall clock: a peer stays
             # known for 10 wall seconds of silence, whatever the speedup.
             vehicle.peer_timeout_s = PEER_TIMEOUT_WALL_S * options.speedup
-            # Likewise the mission server's re-request timeout is a network round trip:
-            # 250 ms of simulated time at speedup 25 would be 10 ms on the wire.
+            # Likewise the mission server's re-request timeout is a network round trip
+            # (250 ms of simulated time at speedup 25 would be 10 ms on the wire), and
+            # its upload timeout the patience of a station, in wall seconds.
             vehicle.mission.item_timeout_s *= options.speedup
+            vehicle.mission.upload_timeout_s *= options.speedup
             # And FS_GCS_TIMEOUT_S counts seconds of the station's clock (its heartbeats).
             vehicle.failsafe.time_scale = options.speedup
             await group.open(

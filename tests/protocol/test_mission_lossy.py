@@ -2,11 +2,12 @@
 reordering and latency: 200 items, 50 seeds, exact items at the end.
 
 At 20 % loss each way a request/answer round trip fails 36 % of the time, so
-the protocol's default 5 retries per item (6 tries) are spent on one of 200
+the client's default 5 retries per item (6 tries) are spent on one of 200
 items in roughly a third of the transfers (measured: 27 of 50 seeds fail with
-the defaults). The exactness test therefore gives both ends 15 retries; the
-defaults are held to the weaker promise that every transfer ends, once, and
-never leaves a partial mission on the vehicle.
+the defaults). The exactness test therefore gives the client 15 retries (the
+vehicle waits 5 s of silence of the GCS before it gives up, whatever the number
+of re-sends); the defaults are held to the weaker promise that every transfer
+ends, once, and never leaves a partial mission on the vehicle.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class Rig:
 def rig(seed: int, retries: int, profile: LinkProfile = LOSSY) -> Rig:
     net = LockstepNetwork(seed)
     client = MissionClient(1, 1, own_system_id=245, own_component_id=190, retries=retries)
-    server = MissionServer(1, 1, retries=retries)
+    server = MissionServer(1, 1)
     net.attach(Node(245, 190, [client]), GCS_ADDR, outputs=[VEHICLE_ADDR])
     net.attach(Node(1, 1, [server]), VEHICLE_ADDR)
     net.set_profile(GCS_ADDR, VEHICLE_ADDR, profile)
@@ -78,7 +79,7 @@ def test_with_default_retries_every_transfer_ends_once_and_never_half_stores(see
     old = tuple(make_items(3))
     assert r.server.load(old) == 0
     up = r.run(r.client.upload(ITEMS, r.net.now_s))
-    r.net.run_for(5.0)  # let the vehicle give up too, if it is going to
+    r.net.run_for(r.server.upload_timeout_s + 1.0)  # the vehicle gives up too, if it will
     assert r.server.items in (old, tuple(ITEMS))  # never a partial mission
     if up.ok:
         assert r.server.items == tuple(ITEMS)

@@ -105,27 +105,65 @@ def test_upload_requests_each_item_in_turn_then_acks_and_replaces_the_mission() 
     assert (current.seq, current.total) == (0, 3)
 
 
+def serve_timers_until(server: MissionServer, end_s: float) -> list[MAVLinkMessage]:
+    """Serve every timer the server asks for before ``end_s``; what it sent meanwhile."""
+    sent: list[MAVLinkMessage] = []
+    while (t := server.get_timer()) is not None and t < end_s:
+        server.handle_timer(t)
+        sent += server.take_messages()
+    return sent
+
+
 def test_upload_resends_request_on_timeout_then_gives_up_keeping_the_old_mission() -> None:
     server = with_mission(2)
     old = server.items
     server.handle_message(count(5), 0.0)
     server.handle_message(item(make_items(5)[0]), 0.0)
     sent = server.take_messages()
-    for _ in range(server.retries):
-        t = server.get_timer()
-        assert t is not None
-        server.handle_timer(t)
-    sent += server.take_messages()
-    assert requests(sent) == [0, 1] + [1] * server.retries
-    t = server.get_timer()
-    assert t is not None
-    server.handle_timer(t)
-    sent = server.take_messages()
+    assert requests(sent) == [0, 1]
+    # Silent GCS: item 1 is asked for again every item_timeout_s, for upload_timeout_s.
+    sent = serve_timers_until(server, server.upload_timeout_s - 1e-9)
+    resends = round(server.upload_timeout_s / server.item_timeout_s) - 1
+    assert requests(sent) == [1] * resends and acks(sent) == []
+    assert server.uploading
+    sent = serve_timers_until(server, server.upload_timeout_s + server.item_timeout_s)
     assert acks(sent) == [mavlink.MAV_MISSION_OPERATION_CANCELLED]
     assert server.items == old and not server.uploading
     (failed,) = server.take_events()
     assert isinstance(failed, UploadFailed) and (failed.received, failed.count) == (1, 5)
     assert server.get_timer() is None
+
+
+def test_an_upload_whose_every_item_comes_two_seconds_late_completes() -> None:
+    # A station on a busy machine answered requests a second or two late, after the
+    # vehicle had asked again and again: a budget of five re-sends (1.25 s) cancelled
+    # its uploads, though every item came.
+    server = new_server()
+    items = make_items(3)
+    server.handle_message(count(3), 0.0)
+    for seq, it in enumerate(items):
+        answered_s = (seq + 1) * 2.0
+        serve_timers_until(server, answered_s)
+        server.handle_message(item(it), answered_s)
+    assert acks(server.take_messages()) == [mavlink.MAV_MISSION_ACCEPTED]
+    assert server.items == tuple(items)
+    assert server.stats["requests_resent"] == 3 * 7  # every 0.25 s while it waited
+
+
+def test_a_gcs_sending_stale_copies_of_an_item_keeps_its_upload_open() -> None:
+    # Copies of an item already held are late answers to earlier requests: the GCS is
+    # there, only slow, so the upload is not given up while they come.
+    server = new_server()
+    items = make_items(2)
+    server.handle_message(count(2), 0.0)
+    server.handle_message(item(items[0]), 0.1)
+    for k in range(1, 4):
+        serve_timers_until(server, k * 4.0)
+        server.handle_message(item(items[0]), k * 4.0)
+    assert server.uploading
+    server.handle_message(item(items[1]), 12.5)
+    assert acks(server.take_messages()) == [mavlink.MAV_MISSION_ACCEPTED]
+    assert server.items == tuple(items)
 
 
 def test_over_a_link_slower_than_the_item_timeout_requests_wait_for_the_round_trip() -> None:
