@@ -294,12 +294,12 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     cut to 400 s (the lockstep run of seed 1 detects at 79 s and pinpoints at 166 s). The
     station works the start's plans out while it is built, before it starts the fleet
     (about 9 s here): when it planned with the fleet flying, runs beside busy cores
-    pinpointed at 200 to 308 s or not by 400 s. Over UDP at speedup 5 in two fresh-clone
-    suites it pinpointed at 166 and 272 s (before the probe left vehicles a layer apart
-    alone)."""
+    pinpointed at 200 to 308 s or not by 400 s. At speedup 10 beside one and two busy
+    cores it pinpointed at 167 to 236 s (four runs; at speedup 5, 166 s, in twice the
+    wall time)."""
     mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
-    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "5"], 240)
+    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "10"], 240)
     assert done.returncode == 0, done.stderr[-2000:]
     report, truth = load(out, "report.json"), load(out, "truth.json")
     assert report["strategy"] == "adaptive"

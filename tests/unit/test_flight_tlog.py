@@ -67,7 +67,10 @@ def test_tlog_packet_counts_per_system_and_direction_equal_the_station_counters(
     by_system = Counter(m.get_msgbuf()[5] for m in messages)  # type: ignore[attr-defined]
     counters = logged.station.counters
     assert by_system.pop(GCS_SYSTEM_ID) == counters.sent
-    assert sum(by_system.values()) == counters.received + counters.dropped_by_target
+    # Every frame heard is logged: those handed to the services, those for another
+    # system, and those of a type no service handles (checked, not decoded).
+    heard = counters.received + counters.dropped_by_target + counters.ignored
+    assert sum(by_system.values()) == heard
     # Per vehicle: what the project's own codec reads from the same log.
     codec = Codec(GCS_SYSTEM_ID, 190)
     records, torn = read_tlog(logged.path.read_bytes())
