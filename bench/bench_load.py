@@ -1,4 +1,4 @@
-"""`gcs serve` against `simfleet up --n N` at speedup 1: does the station keep up?
+"""`gcs serve` against `simfleet up --n N` at speedup K (1): does the station keep up?
 
 The fleet runs as a `simfleet up` process (every stream at its default rate: the
 station asks for no lean streams over UDP) sending to the station, which runs in
@@ -46,6 +46,11 @@ capacity that gives against the rate the fleet sends when it keeps real time
 (datagrams per simulated second of the run; ``x``, 1.0 = one core just keeps up).
 ``--replay DIR`` does only that, on a run folder kept from before; with ``PYTHONPATH``
 set to an older tree it measures that tree's station on the same datagrams.
+
+At ``--speedup K`` the fleet runs K times the wall clock (as in the tests, which fly
+the paper's four vehicles at 20 to 30x): a reading's schedule in wall time is its
+``time_boot_ms`` / K, readings are counted per simulated second, and the fleet pace is
+simulated over wall time over K.
 
 Run: ``python bench/bench_load.py [--n 200] [--seconds 120] [--baseline-n 50]``;
 ``--profile FILE`` writes the station's cProfile; ``--keep DIR`` keeps the run folders.
@@ -108,7 +113,7 @@ def cpu_of(pid: int) -> float:
 
 
 async def serve_against_fleet(
-    n: int, seconds: float, folder: Path, warmup_s: float
+    n: int, seconds: float, folder: Path, warmup_s: float, speedup: float
 ) -> dict[str, float]:
     text = MISSION.read_text().replace("  size: 4\n", f"  size: {n}\n")
     mission = write_mission(folder, text, f"load-{n}.yaml")
@@ -129,7 +134,7 @@ async def serve_against_fleet(
     )
     host, port = await listening
     fleet = await asyncio.to_thread(
-        FleetProcess.start, mission, n=n, speedup=1.0, outs=[f"{host}:{port}"], timeout_s=120
+        FleetProcess.start, mission, n=n, speedup=speedup, outs=[f"{host}:{port}"], timeout_s=120
     )
     with fleet:
         await asyncio.sleep(warmup_s)
@@ -143,13 +148,13 @@ async def serve_against_fleet(
     rows = np.array([r for r in handled if wall0 <= r[1] <= wall1])
     if not len(rows):
         raise SystemExit(f"{n} vehicles: no reading handled in {seconds:g} s")
-    behind = rows[:, 1] - rows[:, 2]
+    behind = rows[:, 1] - rows[:, 2] / speedup
     lag_s = behind - behind.min()
     slope = float(np.polyfit(rows[:, 1] - wall0, lag_s, 1)[0])
     received = received_at(folder / f"run-{n}" / "flight.tlog")
     station_lag_s = np.array([h - received[(int(sid), round(1000 * t))] for sid, h, t in rows])
     wall = wall1 - wall0
-    per_vehicle = np.bincount(rows[:, 0].astype(int), minlength=n + 1)[1:] / wall
+    per_vehicle = np.bincount(rows[:, 0].astype(int), minlength=n + 1)[1:] / (wall * speedup)
     return {
         "n": n,
         "heard": len(station.fleet.vehicles),
@@ -162,7 +167,7 @@ async def serve_against_fleet(
         "slope": slope,
         "station_p99_ms": 1000 * float(np.percentile(station_lag_s, 99)),
         "station_max_ms": 1000 * float(station_lag_s.max()),
-        "pace": float(np.ptp(rows[:, 2]) / np.ptp(rows[:, 1])),
+        "pace": float(np.ptp(rows[:, 2]) / np.ptp(rows[:, 1]) / speedup),
         "cpu": (cpu1 - cpu0) / wall,
         "fleet_cpu": (fleet_cpu1 - fleet_cpu0) / wall,
         "datagrams_per_s": station.counters.datagrams_received / (result.wall_time_s or 1.0),
@@ -225,6 +230,9 @@ def main() -> int:
         "--warmup-s", type=float, default=15.0, help="seconds before the measured window"
     )
     parser.add_argument("--baseline-n", type=int, default=50, help="0: no baseline run")
+    parser.add_argument(
+        "--speedup", type=float, default=1.0, help="the fleet's simulated s per wall s"
+    )
     parser.add_argument("--profile", metavar="FILE", help="cProfile of the station (last run)")
     parser.add_argument("--keep", metavar="DIR", help="keep the run folders here")
     parser.add_argument("--replay", metavar="DIR", help="only replay this run folder's tlog")
@@ -236,7 +244,10 @@ def main() -> int:
         return 0
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-load-"))
     folder.mkdir(parents=True, exist_ok=True)
-    print(f"cores: {os.cpu_count()}; load average before: {os.getloadavg()[0]:.1f}")
+    print(
+        f"cores: {os.cpu_count()}; speedup {args.speedup:g}; "
+        f"load average before: {os.getloadavg()[0]:.1f}"
+    )
     print(
         "| vehicles | heard | readings per vehicle per s, min / mean | p50 lag ms | p99 lag ms "
         "| max lag ms | lag slope ms per min | station lag p99 / max ms | fleet pace "
@@ -249,7 +260,9 @@ def main() -> int:
     for n in sizes:
         profile = cProfile.Profile() if args.profile and n == args.n else None
         with profile or contextlib.nullcontext():
-            last = asyncio.run(serve_against_fleet(n, args.seconds, folder, args.warmup_s))
+            last = asyncio.run(
+                serve_against_fleet(n, args.seconds, folder, args.warmup_s, args.speedup)
+            )
         if profile is not None:
             profile.dump_stats(args.profile)
         r = replay(folder / f"run-{n}")

@@ -117,21 +117,23 @@ class _Protocol(asyncio.DatagramProtocol):
         endpoint._received(data, addr)
         # The transport reads one datagram per wake-up of the event loop; a fleet's
         # telemetry comes in thousands a second, and the loop's round per datagram
-        # cost the station as much as decoding it. What else is waiting is read now.
+        # cost the station as much as decoding it. What else is waiting is read now,
+        # and the timers looked at once for the lot.
         sock = endpoint._sock
-        if sock is None:
-            return
-        for _ in range(MAX_DATAGRAMS_PER_READ - 1):
-            try:
-                data, addr = sock.recvfrom(MAX_DATAGRAM_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:
-                self.error_received(exc)
-                return
-            if endpoint._closed:
-                return
-            endpoint._received(data, addr)
+        try:
+            for _ in range(MAX_DATAGRAMS_PER_READ - 1):
+                if sock is None or endpoint._closed:
+                    return
+                try:
+                    data, addr = sock.recvfrom(MAX_DATAGRAM_BYTES)
+                except (BlockingIOError, InterruptedError):
+                    return
+                except OSError as exc:
+                    self.error_received(exc)
+                    return
+                endpoint._received(data, addr)
+        finally:
+            endpoint._timers_changed()
 
     def error_received(self, exc: Exception) -> None:
         self.endpoint.counters.send_errors += 1
@@ -312,7 +314,11 @@ class UdpEndpoint:
         if self.impairment is None:
             self._on_datagram(data, source)
         else:
-            self._impaired(self._on_datagram, data, source)
+            self._impaired(self._on_impaired_datagram, data, source)
+
+    def _on_impaired_datagram(self, data: bytes, addr: Address) -> None:
+        self._on_datagram(data, addr)
+        self._timers_changed()  # (one delivered late comes alone)
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         node = self.node
@@ -329,13 +335,17 @@ class UdpEndpoint:
         ):
             self.counters.bad_datagrams += 1
         self.flush()
-        # Wake the timer loop only for a deadline earlier than the one it sleeps for: at
-        # a fleet's telemetry rate, waking it for every datagram cost a third of the
-        # station's time.
+
+    def _timers_changed(self) -> None:
+        """Wake the timer loop if what came moved a deadline before the one it waits for.
+
+        Only then: at a fleet's telemetry rate, waking it for every datagram cost a
+        third of the station's time.
+        """
         if self.group is not None:
-            self.group._deadline_changed(node)
+            self.group._deadline_changed(self.node)
         elif self._sleeper.sleeping:
-            self._sleeper.deadline_changed(node.get_timer())
+            self._sleeper.deadline_changed(self.node.get_timer())
 
     async def _pump(self) -> None:
         while not self._closed:
