@@ -23,7 +23,6 @@ from protocol.signing import KeyFileError, key_option
 from simfleet.fleet_host import FleetHost
 from simfleet.flight import Flight, fly_routes
 from simfleet.guidance import Waypoint
-from simfleet.plot import plot_tracks
 from simfleet.runtime import UpOptions, run_up
 from simfleet.scenario import make_fleet, start_pose, world_of
 from simfleet.sim import VehicleConfig
@@ -98,6 +97,9 @@ def _fly(args: argparse.Namespace) -> int:
     for i, sysid in enumerate(sysids):
         write_track_csv(out / f"track-{sysid}.csv", flight.track(i))
     routes = scripted_routes(mission)
+    # matplotlib is imported here, by `simfleet fly` alone: `simfleet up` never plots.
+    from simfleet.plot import plot_tracks
+
     plot_tracks(
         out / "tracks.png",
         title=mission.name,

@@ -24,9 +24,9 @@ import functools
 import math
 from dataclasses import dataclass
 
-import control
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import expm
 
 from geometry.compiled import kernel
 from simfleet.puma_data import HelisimData, HelisimTable
@@ -239,22 +239,27 @@ class DiscreteModel:
 def discretise(
     model: LinearModel, control_dt_s: float, substeps: int, control_substeps: int | None = None
 ) -> DiscreteModel:
-    """Zero-order-hold discretisation with python-control at the physics step.
+    """Zero-order-hold discretisation at the physics step.
 
     `control_dt_s` is the simulation step, `substeps` the physics steps in it
     and `control_substeps` the controller updates in it (default: one per
     physics step). ZOH is exact for a linear plant whose inputs are held
     between control updates, so the physics step only sets how finely the
-    (nonlinear) Earth axes motion is integrated.
+    (nonlinear) Earth axes motion is integrated. The discrete pair is the matrix
+    exponential of the augmented system, ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``,
+    as python-control's ``c2d`` computes it (the tests check the two agree); importing
+    python-control took 4.6 s of each `simfleet up`'s start.
     """
     control_substeps = substeps if control_substeps is None else control_substeps
     if control_substeps < 1 or substeps % control_substeps:
         raise ValueError(f"{control_substeps} controller updates do not divide {substeps} substeps")
     per_control = substeps // control_substeps
     physics_dt_s = control_dt_s / substeps
-    sys_d = control.c2d(control.ss(model.a, model.b, np.eye(9), np.zeros((9, 4))), physics_dt_s)
-    ad = np.asarray(sys_d.A, dtype=np.float64)
-    bd = np.asarray(sys_d.B, dtype=np.float64)
+    augmented = np.zeros((13, 13))
+    augmented[:9, :9], augmented[:9, 9:] = model.a, model.b
+    exact = expm(augmented * physics_dt_s)
+    ad = np.ascontiguousarray(exact[:9, :9], dtype=np.float64)
+    bd = np.ascontiguousarray(exact[:9, 9:], dtype=np.float64)
     phis, gammas = [], []
     phi_k, gamma_k = np.eye(9), np.zeros((9, 4))
     for _ in range(substeps):

@@ -9,6 +9,13 @@ and lockstep tests (whose time is injected) share the others; so do the integrat
 marked ``wall_clock_free`` (lockstep runs and usage errors of the commands), which would
 only lengthen the real-time worker's queue, the longest of the suite.
 
+Every station and fleet the tests start is a new Python process, and it loads the
+project's modules from their bytecode if ``__pycache__`` has it. Under
+``PYTHONDONTWRITEBYTECODE`` (set on some machines) none is ever written, and each process
+compiled them again, the 1.6 MB generated dialect alone in 0.5 to 0.7 s: before the
+workers start, the session writes it (``compileall``, which writes whatever that
+variable says; a no-op when it is up to date).
+
 The numba kernels are compiled on first use and cached on disk. In a fresh clone the
 first station or fleet to need one compiles it, 20 s in all: a real-time test that did
 it stalled its station and fleet for seconds (the `adaptive` UDP run missed its target
@@ -18,6 +25,7 @@ compile every kernel a station or fleet uses (5 s once they are cached).
 
 from __future__ import annotations
 
+import compileall
 import subprocess
 import sys
 from pathlib import Path
@@ -32,6 +40,17 @@ ROOT = Path(__file__).resolve().parents[1]
 #: shared ones, `adaptive` its own (one vehicle: its start plan is one evolution).
 WARM_UP_FLIGHTS = (("paper", 4), ("adaptive", 1))
 _kernels_compiled = False
+
+
+#: The project's packages, byte-compiled before the workers start.
+PACKAGES = ("geometry", "protocol", "simfleet", "gcs")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if hasattr(config, "workerinput"):
+        return  # an xdist worker: the controller has done it
+    for package in PACKAGES:
+        compileall.compile_dir(ROOT / package, quiet=1)
 
 
 def _real_time(item: pytest.Item) -> bool:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from scipy.integrate import solve_ivp
 
 from simfleet.model import (
     PAPER_TRIM_SPEED_MPS,
@@ -93,16 +94,29 @@ def test_euler_transformation_bank_and_pitch() -> None:
     assert v[0] == pytest.approx(model.trim_u_mps * math.cos(0.1), rel=1e-9)
 
 
+def test_zero_order_hold_is_python_controls_c2d() -> None:
+    model = puma_model(DATA)
+    dm = discretise(model, 0.2, 4)
+    reference = control.c2d(
+        control.ss(model.a, model.b, np.eye(9), np.zeros((9, 4))), dm.physics_dt_s
+    )
+    np.testing.assert_allclose(dm.ad, reference.A, atol=1e-12)
+    np.testing.assert_allclose(dm.bd, reference.B, atol=1e-12)
+
+
 def test_zero_order_hold_is_exact_for_held_inputs() -> None:
     model = puma_model(DATA)
     dm = discretise(model, 0.2, 4)
-    h = dm.physics_dt_s
-    m = np.zeros((13, 13))
-    m[:9, :9] = model.a
-    m[:9, 9:] = model.b
-    big = expm(m * h)
-    np.testing.assert_allclose(dm.ad, big[:9, :9], atol=1e-12)
-    np.testing.assert_allclose(dm.bd, big[:9, 9:], atol=1e-12)
+    rng = np.random.default_rng(5)
+    x0, u = rng.normal(0, 0.05, 9), rng.normal(0, 0.01, 4)
+    flown = solve_ivp(
+        lambda _t, x: model.a @ x + model.b @ u,
+        (0.0, dm.physics_dt_s),
+        x0,
+        rtol=1e-12,
+        atol=1e-14,
+    )
+    np.testing.assert_allclose(dm.ad @ x0 + dm.bd @ u, flown.y[:, -1], atol=1e-10)
 
 
 def test_propagate_matches_repeated_physics_steps() -> None:
