@@ -86,14 +86,17 @@ def test_two_vehicles_as_system_1_are_reported_not_dispatched_and_the_swarm_sear
             clash = events[at]
             assert clash["system_id"] == 1 and clash["now_s"] - started_s <= 10.0
             assert clash["evidence"][0].startswith("uids ") and len(clash["addresses"]) == 2
-            # The others go on being sent plans; system 1 is sent none.
-            wait_for(out, 10, lambda ev: plans_in(ev[at:]) >= {2, 3, 4})
+            # The others go on being sent plans; system 1 is sent none. A vehicle is sent
+            # one as it reaches its waypoint, up to 105 s of mission time after the clash
+            # (10.5 s at speedup 10, more on a host too slow for the fleet to keep 10x:
+            # 10 s failed so in CI), so the wait is for 30 s.
+            wait_for(out, 30, lambda ev: plans_in(ev[at:]) >= {2, 3, 4})
             # One of the two goes away: 10 s later the clash ends and 1 is tasked again.
             fleets[2].stop(signal.SIGTERM)
             events = wait_for(out, 15, lambda ev: index_of(ev, "SystemIdClashEnded") is not None)
             end = index_of(events, "SystemIdClashEnded")
             assert end is not None and 1 not in plans_in(events[at:end])
-            wait_for(out, 10, lambda ev: 1 in plans_in(ev[end:]))
+            wait_for(out, 30, lambda ev: 1 in plans_in(ev[end:]))
             serve.send_signal(signal.SIGINT)
             _, stderr = serve.communicate(timeout=30)
         finally:
