@@ -89,7 +89,7 @@ class Codec:
         self.bad_count = 0
         self.ignored_count = 0
         self.ignored_ids: frozenset[int] = frozenset()
-        """Message ids checked and counted but not decoded (empty without fastcrc)."""
+        """Message ids checked and counted but not decoded (without fastcrc, decoded too)."""
 
     def use_signing(self, signing: SigningSession | None) -> None:
         """Sign every frame from now on with ``signing`` (None: stop signing)."""

@@ -256,17 +256,15 @@ class Node:
                     del tails[next(iter(tails))]
                 tails[addr] = bytes(data[end:])
         counters.bad += codec.bad_count - bad_before
+        # (Ignored frames are an unkeyed node's: each makes its sender a peer, as any frame.)
         ignored = codec.ignored_count - ignored_before
-        if ignored:
-            counters.ignored += ignored
-            if addr is not None:
-                self._hear(addr, now_s)  # (an unkeyed node's: every frame makes a peer)
+        counters.ignored += ignored
         if self.signing is not None and msgs:
             msgs = self._obeyed(msgs, addr, now_s)
+        if addr is not None and (msgs or ignored):
+            self._hear(addr, now_s)
         if not msgs:
             return
-        if addr is not None:
-            self._hear(addr, now_s)
         my_sys = self.system_id
         comps = self._components
         dispatch = self._dispatch
@@ -300,7 +298,7 @@ class Node:
             counters.received += 1
             handlers = dispatch.get(type(msg))
             if handlers is None:
-                handlers = dispatch[type(msg)] = self._handlers_of(msg)
+                handlers = dispatch[type(msg)] = self._handlers_of(msg.get_type())
             for handler in handlers:
                 handler(msg, now_s)
 
@@ -310,19 +308,17 @@ class Node:
         A keyed node decodes every frame: each signed one moves its stream's timestamp
         on (replay protection) and makes its sender a peer, whatever its type.
         """
-        if self.signing is not None or any(
-            type(s).handle_message is not Microservice.handle_message for s in self.services
-        ):
+        if self.signing is not None:
             return frozenset()
         return frozenset(
             msg_id
             for msg_id, msgtype in mavlink.mavlink_map.items()
-            if not any(hasattr(s, "handle_" + msgtype.msgname.lower()) for s in self.services)
+            if not self._handlers_of(msgtype.msgname)
         )
 
-    def _handlers_of(self, msg: MAVLinkMessage) -> tuple[Handler, ...]:
-        """The handlers the services have for messages of ``msg``'s type, in service order."""
-        name = "handle_" + msg.get_type().lower()
+    def _handlers_of(self, msg_type: str) -> tuple[Handler, ...]:
+        """The handlers the services have for messages of type ``msg_type``, in service order."""
+        name = "handle_" + msg_type.lower()
         handlers: list[Handler] = []
         for service in self.services:
             if type(service).handle_message is not Microservice.handle_message:

@@ -322,16 +322,17 @@ class UdpEndpoint:
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         node = self.node
-        before_ok = node.counters.received + node.counters.dropped_by_target
-        before_bad = node.counters.bad
+        frames = node.counters
+        before_ok = frames.received + frames.dropped_by_target + frames.ignored
+        before_bad = frames.bad
         try:
             node.receive_datagram(data, addr, self.clock())
         except Exception:
             self.counters.handler_errors += 1
             log.exception("service failed on a datagram from %s", addr)
         if (
-            node.counters.received + node.counters.dropped_by_target == before_ok
-            and node.counters.bad > before_bad
+            frames.received + frames.dropped_by_target + frames.ignored == before_ok
+            and frames.bad > before_bad
         ):
             self.counters.bad_datagrams += 1
         self.flush()
