@@ -333,10 +333,7 @@ def plot_campaign(
     bound: CoverageBound,
 ) -> None:
     """Cumulative detection probability per strategy, with the three yardsticks."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     finite = [
         _float(r["first_detection_s"])
@@ -345,7 +342,8 @@ def plot_campaign(
     ]
     t_max = max([1.5 * bound.t_star_s, *finite]) * 1.05
     t = np.linspace(0.0, t_max, 400)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
     for s in strategies:
         st = stats_of(rows, s)
         if not st.with_targets:
@@ -369,4 +367,3 @@ def plot_campaign(
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -13,13 +13,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from gcs.run_folder import MISSION_COPY, write_results
 from gcs.run_log import EVENTS_NAME, read_events
 from gcs.search import SearchConfig
 from gcs.search.config import STRATEGIES
-from gcs.serve import FLEET_EXITED, FLEET_SILENT, NoFleet, serve
-from gcs.station import SIGNING_MISMATCH
-from gcs.web.live import ViewError
 from protocol.links.options import LinkOptionError, add_link_options, link_profile
 from protocol.links.udp import parse_host_port
 from protocol.mission_file import MissionFileError, MissionPlan, load_mission, load_plan
@@ -27,6 +23,10 @@ from protocol.node import Address
 from protocol.signing import KeyFileError, SigningKey, key_option
 
 T = TypeVar("T")
+
+# The station, the fleet and the plots are imported by the command that runs them, not
+# with this module: they cost a process several seconds of start-up (scipy, numba,
+# matplotlib), which `--help` and a usage error should not pay.
 
 
 class UsageError(Exception):
@@ -48,6 +48,9 @@ def _serve(args: argparse.Namespace) -> int:
         raise UsageError(f"--listen: {exc}") from None
     view = _http(args)
     key = _signing_key(args)
+    from gcs.run_folder import write_results
+    from gcs.serve import NoFleet, serve
+    from gcs.web.live import ViewError
 
     async def main() -> int:
         stop = asyncio.Event()
@@ -89,6 +92,8 @@ DEFAULT_SERVE_OUT = "runs/serve"
 
 def _resume_folder(args: argparse.Namespace) -> tuple[MissionPlan, Path]:
     """The mission and folder of the killed run ``--resume DIR`` names; UsageError if bad."""
+    from gcs.run_folder import MISSION_COPY
+
     folder = Path(args.resume)
     if not folder.is_dir():
         raise UsageError(f"--resume {folder}: no such folder")
@@ -111,9 +116,6 @@ def _resume_folder(args: argparse.Namespace) -> tuple[MissionPlan, Path]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    # The launcher imports simfleet; only `gcs run` needs it.
-    from gcs.launcher import format_score, run_lockstep, run_udp
-
     mission = _load(load_mission, args.file)
     out = Path(args.out) if args.out else Path("runs") / mission.name
     if not 0 < args.speedup < math.inf:
@@ -126,6 +128,10 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     view = _http(args)
     key = _signing_key(args)
+    from gcs.launcher import format_score, run_lockstep, run_udp
+    from gcs.serve import NoFleet
+    from gcs.web.live import ViewError
+
     try:
         if args.lockstep:
             outcome = run_lockstep(
@@ -162,6 +168,9 @@ def _run(args: argparse.Namespace) -> int:
 
 def _end_status(report: dict[str, Any]) -> int:
     """0 for a run that ended as the mission says; 1, with a line why, when the fleet was lost."""
+    from gcs.serve import FLEET_EXITED, FLEET_SILENT
+    from gcs.station import SIGNING_MISMATCH
+
     reason = report["end_reason"]
     if reason == SIGNING_MISMATCH:
         print(f"gcs: the run ended early ({reason}): {'; '.join(report['signing_notices'])}",

@@ -14,12 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Circle, Rectangle
 from numpy.typing import NDArray
 
 #: Up to this many vehicles, a panel each; past it, one overview panel.
@@ -64,10 +59,16 @@ def plot_paths(
             true_targets, true_obstacles, searched,
         )  # fmt: skip
         return
+    # matplotlib is imported here, not with the module: it costs a station's or a
+    # campaign's process about a second at start-up, and the plot is drawn at the end.
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
+
     n = max(1, len(paths))
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 6 * rows), squeeze=False)
+    fig = Figure(figsize=(6 * cols, 6 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     for ax, path in zip(axes.flat, paths, strict=False):
@@ -113,7 +114,6 @@ def plot_paths(
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(out_png, dpi=80)
-    plt.close(fig)
 
 
 def _plot_overview(
@@ -127,7 +127,12 @@ def _plot_overview(
     true_obstacles: Sequence[Disc],
     searched: NDArray[np.bool_] | None,
 ) -> None:
-    fig, ax = plt.subplots(figsize=(10, 10))
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
+
+    fig = Figure(figsize=(10, 10))
+    ax = fig.subplots()
     extent = (area_east_m[0], area_east_m[1], area_north_m[0], area_north_m[1])
     if searched is not None:
         ax.imshow(
@@ -137,7 +142,7 @@ def _plot_overview(
         ax.plot([], [], "s", color="tab:green", alpha=0.4, label="searched ground")
     corner, width_m, height_m = (extent[0], extent[2]), extent[1] - extent[0], extent[3] - extent[2]
     ax.add_patch(Rectangle(corner, width_m, height_m, fill=False, linestyle=":", color="grey"))
-    colours = plt.get_cmap("turbo")(np.linspace(0.0, 1.0, len(paths)))
+    colours = colormaps["turbo"](np.linspace(0.0, 1.0, len(paths)))
     for path, colour in zip(paths, colours, strict=True):
         if path.track_ne:
             north, east = zip(*path.track_ne, strict=True)
@@ -159,4 +164,3 @@ def _plot_overview(
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(out_png, dpi=80)
-    plt.close(fig)

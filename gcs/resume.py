@@ -22,8 +22,9 @@ from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from gcs.search import SearchStrategy, Waypoint
+from gcs.search import Waypoint
 from gcs.search.records import PlanExtended
+from gcs.search.strategy import SearchStrategy
 
 #: ``WaypointDone.outcome`` of a waypoint the vehicle reached, and of one given up.
 REACHED = "reached"

@@ -55,7 +55,8 @@ from gcs.resume import (
     WaypointDone,
     replay_search,
 )
-from gcs.search import SearchConfig, TargetEstimate, Waypoint, make_strategy
+from gcs.search import SearchConfig, TargetEstimate, Waypoint
+from gcs.search.strategy import make_strategy
 from protocol.commands import CommandClient
 from protocol.dialect_module import mavlink
 from protocol.heartbeat import HeartbeatEmitter

@@ -13,7 +13,7 @@ import pytest
 from gcs.launcher import fly_lockstep
 from gcs.resume import replay_search
 from gcs.run_log import EventLog, read_events
-from gcs.search import SearchStrategy, make_strategy
+from gcs.search.strategy import SearchStrategy, make_strategy
 from gcs.station import GroundStation
 from protocol.mission_file import Mission, load_mission
 

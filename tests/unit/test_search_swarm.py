@@ -20,7 +20,7 @@ import pytest
 
 from gcs.launcher import fly_lockstep
 from gcs.run_log import event_record
-from gcs.search import SearchConfig, SearchStrategy, make_strategy
+from gcs.search import SearchConfig
 from gcs.search.baselines import LawnmowerSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.pinpoint import BestGuess, adaptive_mutation, improve_best_guess
@@ -31,6 +31,7 @@ from gcs.search.records import (
     Pinpointed,
     RoleChange,
 )
+from gcs.search.strategy import SearchStrategy, make_strategy
 from geometry.circles import fitness
 from protocol.mission_file import Area, load_mission
 

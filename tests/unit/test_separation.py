@@ -15,7 +15,7 @@ from gcs.campaign_stats import separation_table
 from gcs.launcher import RunOutcome, fly_lockstep, format_score
 from gcs.layers import LAYER_SPACING_M, layer_offset_m
 from gcs.score import COLLISION_SEPARATION_M, SAFE_SEPARATION_M
-from gcs.search import SearchConfig, make_strategy
+from gcs.search import SearchConfig
 from gcs.search.baselines import RandomSearch
 from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import STRATEGIES
@@ -30,7 +30,7 @@ from gcs.search.conflicts import (
     closest_approach_along,
 )
 from gcs.search.coverage import Coverage
-from gcs.search.strategy import SwarmSearch
+from gcs.search.strategy import SwarmSearch, make_strategy
 from protocol.mission_file import Area, load_mission
 from simfleet.fleet_host import FleetHost
 from simfleet.guidance import Waypoint

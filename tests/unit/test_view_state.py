@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 import urllib.request
 from dataclasses import replace
 from pathlib import Path
@@ -21,6 +22,7 @@ from gcs.web.live import LiveView
 from gcs.web.server import ViewServer
 from protocol.mission_file import load_mission
 from tests.fleet_process import ROOT
+from tests.mission_text import mission_variant
 
 #: Mission time of the snapshot the tests read, seconds: the paper mission's target is
 #: pinpointed before it.
@@ -131,18 +133,21 @@ def test_api_state_events_are_the_newest_50_of_events_jsonl(served: Any) -> None
     assert state["events"] == json.loads(json.dumps(records[-50:]))
 
 
-def gcs_run_lockstep(out: Path, *extra: str) -> subprocess.Popen[str]:
+def gcs_run_lockstep(mission: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "gcs", "run", "missions/two-targets.yaml", "--lockstep",
-         "--out", str(out), *extra],
+        [sys.executable, "-m", "gcs", "run", str(mission), "--lockstep", "--out", str(out),
+         *extra],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
     )  # fmt: skip
 
 
 def test_a_lockstep_run_with_the_view_writes_the_same_report_and_events(tmp_path: Path) -> None:
-    plain = gcs_run_lockstep(tmp_path / "plain")
+    # The two-target mission's first 400 s: both targets detected, one pinpointed.
+    mission = tmp_path / "two-targets.yaml"
+    mission.write_text(mission_variant(ROOT / "missions" / "two-targets.yaml", time_limit_s=400))
+    plain = gcs_run_lockstep(mission, tmp_path / "plain")
     assert plain.wait(300) == 0
-    viewed = gcs_run_lockstep(tmp_path / "viewed", "--http", "127.0.0.1:0")
+    viewed = gcs_run_lockstep(mission, tmp_path / "viewed", "--http", "127.0.0.1:0")
     assert viewed.stdout is not None
     first = viewed.stdout.readline()
     assert first.startswith("view: http://127.0.0.1:")
@@ -154,6 +159,7 @@ def test_a_lockstep_run_with_the_view_writes_the_same_report_and_events(tmp_path
                 times.add(get(url + "api/state")["mission_time_s"])
             except OSError:
                 break  # the run ended: the server is gone
+            time.sleep(0.05)  # as a browser polls; back to back, the reads slow the run
     finally:
         viewed.stdout.read()
         assert viewed.wait(300) == 0
