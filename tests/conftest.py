@@ -19,8 +19,9 @@ variable says; a no-op when it is up to date).
 The numba kernels are compiled on first use and cached on disk. In a fresh clone the
 first station or fleet to need one compiles it, 20 s in all: a real-time test that did
 it stalled its station and fleet for seconds (the `adaptive` UDP run missed its target
-on CI so). Before the first real-time test, short lockstep flights of the strategies
-compile every kernel a station or fleet uses (5 s once they are cached).
+on CI so). Before the tests are handed to the workers (or, without workers, before the
+first real-time test), short lockstep flights of the strategies compile every kernel a
+station or fleet uses (5 s once they are cached), if any real-time test was collected.
 """
 
 from __future__ import annotations
@@ -35,11 +36,14 @@ import pytest
 from tests.mission_text import paper_variant
 
 REAL_TIME_MARKERS = ("integration", "peer")
+#: Where the tests with those markers are.
+REAL_TIME_PATHS = ("tests/integration/", "tests/peer/")
 ROOT = Path(__file__).resolve().parents[1]
 #: (strategy, swarm size) flown to compile the kernels: `paper` has the fleet's and the
 #: shared ones, `adaptive` its own (one vehicle: its start plan is one evolution).
 WARM_UP_FLIGHTS = (("paper", 4), ("adaptive", 1))
 _kernels_compiled = False
+_controller: pytest.Config | None = None
 
 
 #: The project's packages, byte-compiled before the workers start.
@@ -47,8 +51,10 @@ PACKAGES = ("geometry", "protocol", "simfleet", "gcs")
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    global _controller
     if hasattr(config, "workerinput"):
         return  # an xdist worker: the controller has done it
+    _controller = config
     for package in PACKAGES:
         compileall.compile_dir(ROOT / package, quiet=1)
 
@@ -65,9 +71,25 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.xdist_group("real-time"))
 
 
-def pytest_runtest_setup(item: pytest.Item) -> None:
+@pytest.hookimpl(optionalhook=True)  # xdist's hook: unknown without it (-p no:xdist)
+def pytest_xdist_node_collection_finished(node: object, ids: list[str]) -> None:
+    # On the controller, as the first worker reports what it collected: the tests are
+    # scheduled once every worker has, so the workers wait here and then all find the
+    # kernels cached (each compiled them for itself before, side by side with the
+    # warm-up: 50 s of a fresh clone's run instead of 25 s).
     global _kernels_compiled
-    if _kernels_compiled or not _real_time(item):
+    if _kernels_compiled or _controller is None:
+        return
+    if not any(i.startswith(REAL_TIME_PATHS) for i in ids):
+        return
+    _kernels_compiled = True
+    compile_kernels(_controller.cache.mkdir("warm-up"))
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    # Without workers (-n 0), before the first real-time test.
+    global _kernels_compiled
+    if _kernels_compiled or hasattr(item.config, "workerinput") or not _real_time(item):
         return
     _kernels_compiled = True
     compile_kernels(item.config.cache.mkdir("warm-up"))
