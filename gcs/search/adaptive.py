@@ -194,7 +194,7 @@ def _nearest_sample(leg: Leg, pose: Pose) -> tuple[int, float]:
 
 
 @kernel
-def _visit_cells(
+def visit_cells(
     samples: NDArray[np.float64],
     n_samples: int,
     start_s: float,
@@ -212,10 +212,14 @@ def _visit_cells(
     cell_east_m: float,
     paint: bool,
 ) -> float:
-    # The path's samples are flown from `start_s` at `speed_mps`; each cell whose
-    # centre comes within `reach_m` of one before `horizon_s` is visited once
-    # (`stamp`), at the first such time t. With `paint`, `planned_s` takes the earlier
-    # of its time and t; else the sum of max(0, min(planned, horizon) - t) is returned.
+    """The cells a path reaches, and when (the planner's fitness and painting, and
+    ``bench/plan_limit.py``'s).
+
+    The path's samples are flown from `start_s` at `speed_mps`; each cell whose centre
+    comes within `reach_m` of one before `horizon_s` is visited once (`stamp`), at the
+    first such time t. With `paint`, `planned_s` takes the earlier of its time and t;
+    else the sum of max(0, min(planned, horizon) - t) is returned.
+    """
     rows, cols = planned_s.shape
     r2 = reach_m * reach_m
     gain = 0.0
@@ -335,7 +339,7 @@ def _population_gain(
             gain_out[p] = -math.inf
             conflicts_out[p] = 0.0
             continue
-        gain_out[p] = _visit_cells(
+        gain_out[p] = visit_cells(
             buffer, n, start_s, speed_mps, horizon_s, reach_m, planned_s, stamp,
             first_stamp_id + p, north_centres_m, east_centres_m, north_lo_m, east_lo_m,
             cell_north_m, cell_east_m, False,
@@ -858,7 +862,7 @@ class AdaptiveSearch:
     ) -> None:
         layout = self._layout
         self._stamp_id += 1
-        _visit_cells(
+        visit_cells(
             samples, samples.shape[0], start_s, self._speed_mps, math.inf, self._reach_m, planned_s,
             self._stamp, self._stamp_id, layout.north_centres_m, layout.east_centres_m,
             layout.north_lo_m, layout.east_lo_m, layout.cell_north_m, layout.cell_east_m, True,

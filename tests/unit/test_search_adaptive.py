@@ -376,7 +376,7 @@ from gcs.search.chromosome import ChromosomeGrid
 from gcs.search.config import SearchConfig
 from gcs.search.coverage import Coverage
 from protocol.mission_file import Area
-kernels = (adaptive._population_gain, adaptive._visit_cells)
+kernels = (adaptive._population_gain, adaptive.visit_cells)
 before = [len(k.signatures) for k in kernels]
 config = SearchConfig(
     area=Area((0.0, 4000.0), (0.0, 4000.0)), vehicle_ids=(1, 2), strategy="adaptive"
