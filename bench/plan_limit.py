@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from gcs.campaign_stats import bound_of
 from gcs.search.adaptive import SAMPLE_STEP_M, visit_cells
 from gcs.search.config import SearchConfig
+from gcs.search.coverage import CellRaster
 from geometry.dubins import sample_path
 from protocol.mission_file import Mission, load_mission
 
@@ -52,15 +53,17 @@ class PlanEvaluator:
         self.speed_mps = config.speed_mps
         self.acceptance_m = config.acceptance_radius_m
         self.time_limit_s = time_limit_s
-        self.north_m = np.arange(area.north_m[0] + 0.5 * CELL_M, area.north_m[1], CELL_M)
-        self.east_m = np.arange(area.east_m[0] + 0.5 * CELL_M, area.east_m[1], CELL_M)
-        self.low = (area.north_m[0], area.east_m[0])
+        self.layout = CellRaster(
+            area, math.ceil(area.size_north_m / CELL_M), math.ceil(area.size_east_m / CELL_M)
+        ).layout()
         centre = (0.5 * sum(area.north_m), 0.5 * sum(area.east_m))
         self.starts = []
         for i in ids:
             north, east = mission.swarm.start_ne(i)
             self.starts.append((north, east, math.atan2(centre[1] - east, centre[0] - north)))
-        self.stamp = np.zeros((self.north_m.size, self.east_m.size), dtype=np.int64)
+        self.stamp = np.zeros(
+            (self.layout.north_centres_m.size, self.layout.east_centres_m.size), dtype=np.int64
+        )
         self.stamp_id = 0
         self.buffer = np.empty((200_000, 2))
 
@@ -78,8 +81,7 @@ class PlanEvaluator:
             self.stamp_id += 1
             visit_cells(
                 self.buffer, n, 0.0, self.speed_mps, self.time_limit_s, self.reach_m, reached,
-                self.stamp, self.stamp_id, self.north_m, self.east_m, self.low[0], self.low[1],
-                CELL_M, CELL_M, True,
+                self.stamp, self.stamp_id, *self.layout, True,
             )  # fmt: skip
         return reached
 
