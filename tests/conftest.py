@@ -30,6 +30,7 @@ import compileall
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -43,7 +44,6 @@ ROOT = Path(__file__).resolve().parents[1]
 #: shared ones, `adaptive` its own (one vehicle: its start plan is one evolution).
 WARM_UP_FLIGHTS = (("paper", 4), ("adaptive", 1))
 _kernels_compiled = False
-_controller: pytest.Config | None = None
 
 
 #: The project's packages, byte-compiled before the workers start.
@@ -51,10 +51,8 @@ PACKAGES = ("geometry", "protocol", "simfleet", "gcs")
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    global _controller
     if hasattr(config, "workerinput"):
         return  # an xdist worker: the controller has done it
-    _controller = config
     for package in PACKAGES:
         compileall.compile_dir(ROOT / package, quiet=1)
 
@@ -72,27 +70,26 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
 
 @pytest.hookimpl(optionalhook=True)  # xdist's hook: unknown without it (-p no:xdist)
-def pytest_xdist_node_collection_finished(node: object, ids: list[str]) -> None:
+def pytest_xdist_node_collection_finished(node: Any, ids: list[str]) -> None:
     # On the controller, as the first worker reports what it collected: the tests are
     # scheduled once every worker has, so the workers wait here and then all find the
     # kernels cached (each compiled them for itself before, side by side with the
     # warm-up: 50 s of a fresh clone's run instead of 25 s).
-    global _kernels_compiled
-    if _kernels_compiled or _controller is None:
-        return
-    if not any(i.startswith(REAL_TIME_PATHS) for i in ids):
-        return
-    _kernels_compiled = True
-    compile_kernels(_controller.cache.mkdir("warm-up"))
+    if any(i.startswith(REAL_TIME_PATHS) for i in ids):
+        _compile_kernels_once(node.config)
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:
     # Without workers (-n 0), before the first real-time test.
+    if not hasattr(item.config, "workerinput") and _real_time(item):
+        _compile_kernels_once(item.config)
+
+
+def _compile_kernels_once(config: pytest.Config) -> None:
     global _kernels_compiled
-    if _kernels_compiled or hasattr(item.config, "workerinput") or not _real_time(item):
-        return
-    _kernels_compiled = True
-    compile_kernels(item.config.cache.mkdir("warm-up"))
+    if not _kernels_compiled:
+        _kernels_compiled = True
+        compile_kernels(config.cache.mkdir("warm-up"))
 
 
 def compile_kernels(folder: Path) -> None:
