@@ -87,11 +87,12 @@ def test_gcs_run_paper_mission_pinpoints_the_target_within_50_m_and_hits_nothing
 
 
 def test_gcs_run_two_target_mission_pinpoints_both(tmp_path: Path) -> None:
-    done = run_gcs(
-        ["run", "missions/two-targets.yaml", "--out", str(tmp_path), "--speedup", f"{SPEEDUP:g}"],
-        300,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
+    # Stopped once both are pinpointed (at 158 and 289 s of the 1080 s in lockstep).
+    with started_gcs(
+        ["run", "missions/two-targets.yaml", "--out", str(tmp_path), "--speedup", f"{SPEEDUP:g}"]
+    ) as gcs:
+        _, stderr = stop_once_pinpointed(gcs, tmp_path, 2, 240)
+    assert gcs.returncode == 0, stderr[-2000:]
     report, truth = load(tmp_path, "report.json"), load(tmp_path, "truth.json")
     assert len(truth["targets"]) == 2
     assert max(errors_m(report, truth)) <= 50.0
@@ -176,6 +177,29 @@ def started_gcs(args: list[str]) -> Iterator[subprocess.Popen[str]]:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def events_so_far(folder: Path) -> list[dict[str, Any]]:
+    """The run folder's events written so far (the last line may be half written)."""
+    path = folder / "events.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines()[:-1]]
+
+
+def stop_once_pinpointed(
+    gcs: subprocess.Popen[str], folder: Path, count: int, timeout_s: float
+) -> tuple[str, str]:
+    """Interrupt a running station once `count` targets are pinpointed in its run folder
+    (its stdout and stderr): what the run is checked for is done by then, and flying on
+    to full coverage would only lengthen the real-time worker's queue."""
+    deadline = time.monotonic() + timeout_s
+    while sum(e["kind"] == "Pinpointed" for e in events_so_far(folder)) < count:
+        assert gcs.poll() is None, gcs.communicate()[1][-2000:]
+        assert time.monotonic() < deadline, f"{count} not pinpointed in {timeout_s:g} s"
+        time.sleep(0.2)
+    gcs.send_signal(signal.SIGINT)  # the run folder is written on the way out
+    return gcs.communicate(timeout=60)
 
 
 def fleet_child(gcs: subprocess.Popen[str], timeout_s: float = 30.0) -> int:
@@ -296,11 +320,12 @@ def test_gcs_run_adaptive_search_on_the_paper_mission_pinpoints_the_target(
     (about 9 s here): when it planned with the fleet flying, runs beside busy cores
     pinpointed at 200 to 308 s or not by 400 s. At speedup 10 beside one and two busy
     cores it pinpointed at 167 to 236 s (four runs; at speedup 5, 166 s, in twice the
-    wall time)."""
+    wall time). The run is stopped once the target is pinpointed."""
     mission = write_mission(tmp_path, paper_variant(strategy="adaptive", time_limit_s=400))
     out = tmp_path / "run"
-    done = run_gcs(["run", str(mission), "--out", str(out), "--speedup", "10"], 240)
-    assert done.returncode == 0, done.stderr[-2000:]
+    with started_gcs(["run", str(mission), "--out", str(out), "--speedup", "10"]) as gcs:
+        _, stderr = stop_once_pinpointed(gcs, out, 1, 240)
+    assert gcs.returncode == 0, stderr[-2000:]
     report, truth = load(out, "report.json"), load(out, "truth.json")
     assert report["strategy"] == "adaptive"
     assert max(errors_m(report, truth)) <= 50.0

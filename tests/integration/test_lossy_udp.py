@@ -9,29 +9,18 @@ from __future__ import annotations
 import json
 import math
 import re
-import signal
-import time
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port
-from tests.integration.test_gcs_run import started_gcs
+from tests.integration.test_gcs_run import started_gcs, stop_once_pinpointed
 
 pytestmark = pytest.mark.integration
 SPEEDUP = 40.0
 LINK = ["--link-loss", "0.2", "--link-latency-ms", "50", "--link-jitter-ms", "20"]
 TRUE_TARGET_NE = (2600.0, 2900.0)  # missions/paper.yaml's world
 _LINK_STATUS = re.compile(r"link lost=(\d+) duplicated=(\d+)")
-
-
-def events(folder: Path) -> list[dict[str, Any]]:
-    path = folder / "events.jsonl"
-    if not path.exists():
-        return []
-    lines = path.read_text().splitlines()
-    return [json.loads(line) for line in lines[:-1]]  # the last may be half written
 
 
 def test_paper_mission_through_a_lossy_jittery_link_pinpoints_its_target_within_50_m(
@@ -44,13 +33,7 @@ def test_paper_mission_through_a_lossy_jittery_link_pinpoints_its_target_within_
         started_gcs([*serve_args, "--wait-s", "20"]) as serve,
         FleetProcess.start(mission, n=4, speedup=SPEEDUP, outs=[listen], extra=LINK) as fleet,
     ):
-        deadline = time.monotonic() + 90.0
-        while not any(e["kind"] == "Pinpointed" for e in events(tmp_path)):
-            assert serve.poll() is None, serve.communicate()[1][-2000:]
-            assert time.monotonic() < deadline, "not pinpointed in 90 s"
-            time.sleep(0.2)
-        serve.send_signal(signal.SIGINT)  # stop now: the run folder is written
-        _, stderr = serve.communicate(timeout=30)
+        _, stderr = stop_once_pinpointed(serve, tmp_path, 1, 90)
         fleet.stop()
     assert serve.returncode == 0, stderr[-2000:]
     report = json.loads((tmp_path / "report.json").read_text())

@@ -11,7 +11,13 @@ import pytest
 
 from protocol.signing import key_from_text
 from tests.fleet_process import LOOPBACK, ROOT, FleetProcess, free_udp_port, write_mission
-from tests.integration.test_gcs_run import SPEEDUP, errors_m, run_gcs, started_gcs
+from tests.integration.test_gcs_run import (
+    SPEEDUP,
+    errors_m,
+    run_gcs,
+    started_gcs,
+    stop_once_pinpointed,
+)
 from tests.mission_text import paper_variant
 
 pytestmark = pytest.mark.integration
@@ -186,25 +192,25 @@ def test_an_unkeyed_station_ends_a_run_with_a_keyed_fleet_with_the_reason(
 
 
 def test_gcs_run_with_a_key_pinpoints_the_paper_target_over_udp(tmp_path: Path) -> None:
-    # The paper's mission cut to 900 s: the target is pinpointed after every vehicle's
-    # uploads and the pinpointers' passes, all signed. (Flying on to full coverage, about
-    # 1200 s, would add nothing signed that was not signed before.) Over UDP the timing
-    # draws the search's path as a seed does, and `paper` pinpoints by 600 s in 99 seeds
-    # of 100 in lockstep; beside a busy core its uploads wait longer (one run detected at
-    # 192 s and pinpointed at 420 s), so 600 s failed now and then.
+    # The paper's mission, stopped once the target is pinpointed: after every vehicle's
+    # uploads and the pinpointers' passes, all signed (flying on to full coverage would
+    # add nothing signed that was not signed before). Over UDP the timing draws the
+    # search's path as a seed does: `paper` pinpoints by 600 s in 99 seeds of 100 in
+    # lockstep, and beside a busy core its uploads wait longer (one run detected at 192 s
+    # and pinpointed at 420 s), so the run may go on to 900 s.
     mission = write_mission(tmp_path, paper_variant(time_limit_s=900))
     out = tmp_path / "run"
-    done = run_gcs(
+    with started_gcs(
         ["run", str(mission), "--out", str(out), "--speedup", f"{SPEEDUP:g}",
-         "--signing-key-file", str(key_file(tmp_path))],
-        240,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr[-2000:]
+         "--signing-key-file", str(key_file(tmp_path))]
+    ) as gcs:  # fmt: skip
+        stdout, stderr = stop_once_pinpointed(gcs, out, 1, 240)
+    assert gcs.returncode == 0, stderr[-2000:]
     report = json.loads((out / "report.json").read_text())
     truth = json.loads((out / "truth.json").read_text())
-    assert report["end_reason"] in ("complete", "time limit"), report["end_reason"]
+    assert report["end_reason"] == "interrupted", report["end_reason"]
     assert max(errors_m(report, truth)) <= 50.0
     signing = report["signing"]
     assert signing["signed"] > 1000 and signing["refused_systems"] == {}
-    assert_no_key_in(done.stdout, done.stderr, (out / "events.jsonl").read_bytes(),
+    assert_no_key_in(stdout, stderr, (out / "events.jsonl").read_bytes(),
                      (out / "flight.tlog").read_bytes())  # fmt: skip
