@@ -14,7 +14,9 @@ the limit), each seed's P90, the mission's coverage bound and the closest approa
 vehicles.
 
 Run: ``python bench/expected_detection.py MISSION [--strategy adaptive] [--seeds 10]
-[--time-limit 300] [--workers 2]``.
+[--time-limit 300] [--workers 2] [--set NAME=VALUE ...]``. ``--set`` overrides a numeric
+constant of :mod:`gcs.search.adaptive` (``HORIZON=10``) in every flight: how sensitive the
+pooled figures are to the planner's settings, without editing it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from numpy.typing import NDArray
 
 from gcs.campaign_stats import bound_of
 from gcs.launcher import LockstepParts, fly_lockstep
+from gcs.search import adaptive
 from gcs.search.config import STRATEGIES
 from protocol.mission_file import Mission, Target, load_mission
 
@@ -58,8 +61,17 @@ def without_targets(mission: Mission, strategy: str, time_limit_s: float) -> Mis
     return replace(mission, world=world, search=search)
 
 
-def fly(mission_file: str, strategy: str, time_limit_s: float, seed: int) -> Flight:
-    """Fly one seed and record when each cell is first within the detection range."""
+def fly(
+    mission_file: str,
+    strategy: str,
+    time_limit_s: float,
+    seed: int,
+    settings: dict[str, float] | None = None,
+) -> Flight:
+    """Fly one seed and record when each cell is first within the detection range, with
+    `settings` (constants of :mod:`gcs.search.adaptive`) overridden in this process."""
+    for name, value in (settings or {}).items():
+        setattr(adaptive, name, value)
     mission = without_targets(load_mission(mission_file), strategy, time_limit_s)
     area = mission.area
     north = np.arange(area.north_m[0] + 0.5 * CELL_M, area.north_m[1], CELL_M)
@@ -80,6 +92,24 @@ def fly(mission_file: str, strategy: str, time_limit_s: float, seed: int) -> Fli
     return Flight(seed, first.ravel(), flight.truth.get("min_vehicle_separation_m"))
 
 
+def parse_setting(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` for a numeric upper-case constant of :mod:`gcs.search.adaptive`; the
+    value keeps the constant's type (int or float)."""
+    name, sep, value = text.partition("=")
+    current = getattr(adaptive, name, None)
+    kind = type(current)
+    if not sep or not name.isupper() or not (kind is int or kind is float):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: want NAME=VALUE, NAME a numeric constant of gcs.search.adaptive"
+        )
+    try:
+        return name, float(value) if kind is float else int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: {value!r} is not of type {kind.__name__}"
+        ) from None
+
+
 def target_radius_m(mission: Mission) -> float:
     """The radius of the mission's targets, metres (the first one's, or the drawn ones')."""
     if mission.world.random_targets is not None:
@@ -97,14 +127,19 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10, help="flights (seeds S..S+N-1)")
     parser.add_argument("--time-limit", type=float, default=300.0, help="per flight, seconds")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--set", type=parse_setting, action="append", default=[], metavar="NAME=VALUE",
+        help="override a constant of gcs.search.adaptive in every flight (repeatable)",
+    )  # fmt: skip
     args = parser.parse_args()
+    settings = dict(args.set)
     mission = load_mission(args.mission)
     seeds = [mission.search.seed + k for k in range(args.seeds)]
     n = len(seeds)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         flights = list(
             pool.map(fly, [str(args.mission)] * n, [args.strategy] * n, [args.time_limit] * n,
-                     seeds)
+                     seeds, [settings] * n)
         )  # fmt: skip
     unseen_s = 2.0 * args.time_limit
     per_flight = [
@@ -114,7 +149,8 @@ def main() -> None:
     bound = bound_of(mission.plan())
     separations = [f.min_separation_m for f in flights if f.min_separation_m is not None]
     print(
-        f"{mission.name} {args.strategy}, {len(flights)} flights: expected first detection "
+        f"{mission.name} {args.strategy}{''.join(f' {k}={v}' for k, v in settings.items())}, "
+        f"{len(flights)} flights: expected first detection "
         f"median {np.median(pooled):.1f} s, P90 {np.percentile(pooled, 90):.1f} s, mean "
         f"{pooled.mean():.1f} s; unseen at {args.time_limit:.0f} s "
         f"{100.0 * np.mean(pooled == unseen_s):.2f} %; bound median "
