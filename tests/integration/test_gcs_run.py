@@ -23,6 +23,7 @@ from typing import Any
 import pytest
 
 from gcs.cli import main
+from gcs.run_log import read_events
 from tests.fleet_process import (
     LOOPBACK,
     NEAR_TARGET_MISSION,
@@ -179,14 +180,6 @@ def started_gcs(args: list[str]) -> Iterator[subprocess.Popen[str]]:
             proc.wait()
 
 
-def events_so_far(folder: Path) -> list[dict[str, Any]]:
-    """The run folder's events written so far (the last line may be half written)."""
-    path = folder / "events.jsonl"
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines()[:-1]]
-
-
 def stop_once_pinpointed(
     gcs: subprocess.Popen[str], folder: Path, count: int, timeout_s: float
 ) -> tuple[str, str]:
@@ -194,7 +187,8 @@ def stop_once_pinpointed(
     (its stdout and stderr): what the run is checked for is done by then, and flying on
     to full coverage would only lengthen the real-time worker's queue."""
     deadline = time.monotonic() + timeout_s
-    while sum(e["kind"] == "Pinpointed" for e in events_so_far(folder)) < count:
+    # The events written so far: a line torn by the writer is left out.
+    while sum(e["kind"] == "Pinpointed" for e in read_events(folder / "events.jsonl")) < count:
         assert gcs.poll() is None, gcs.communicate()[1][-2000:]
         assert time.monotonic() < deadline, f"{count} not pinpointed in {timeout_s:g} s"
         time.sleep(0.2)
