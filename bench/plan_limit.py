@@ -34,6 +34,7 @@ from gcs.search.config import SearchConfig
 from gcs.search.coverage import CellRaster
 from geometry.dubins import sample_path
 from protocol.mission_file import Mission, load_mission
+from simfleet.scenario import area_centre, start_pose
 
 #: Cell side of the first-reached raster, metres (the coverage raster's).
 CELL_M = 50.0
@@ -56,11 +57,12 @@ class PlanEvaluator:
         self.layout = CellRaster(
             area, math.ceil(area.size_north_m / CELL_M), math.ceil(area.size_east_m / CELL_M)
         ).layout()
-        centre = (0.5 * sum(area.north_m), 0.5 * sum(area.east_m))
-        self.starts = []
-        for i in ids:
-            north, east = mission.swarm.start_ne(i)
-            self.starts.append((north, east, math.atan2(centre[1] - east, centre[0] - north)))
+        # Where and how the fleet starts its vehicles (simfleet's fleet host does the same).
+        centre = area_centre(mission)
+        self.starts = [
+            (pose.north_m, pose.east_m, pose.psi_rad)
+            for pose in (start_pose(mission, i, centre) for i in ids)
+        ]
         self.stamp = np.zeros(
             (self.layout.north_centres_m.size, self.layout.east_centres_m.size), dtype=np.int64
         )
